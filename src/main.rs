@@ -10,8 +10,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use ra_mpcc::eval::{self, EvalOptions};
-use ra_mpcc::{canal_maps, methods};
+use canal_sim::eval::{self, EvalOptions};
+use canal_sim::{canal_maps, methods};
 
 #[derive(Parser)]
 #[command(name = "ra-mpcc", version, about = "Regulations-aware MPCC for autonomous surface vessels in urban canals")]
@@ -82,7 +82,7 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
         /// Control steps (the benchmark is 200).
-        #[arg(long, default_value_t = ra_mpcc::bench::STEPS)]
+        #[arg(long, default_value_t = canal_bench::STEPS)]
         steps: usize,
         /// Skip the IPOPT replay.
         #[arg(long)]
@@ -154,8 +154,8 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             if name != "canal-bench-v1" && name != "canal_bench_v1" {
                 return Err(format!("unknown benchmark `{name}` (available: canal-bench-v1)").into());
             }
-            let opts = ra_mpcc::bench::BenchOptions { steps, run_ipopt: !no_ipopt, progress: true, ..Default::default() };
-            let result = ra_mpcc::bench::run_canal_bench(&opts)?;
+            let opts = canal_bench::BenchOptions { steps, run_ipopt: !no_ipopt, progress: true, ..Default::default() };
+            let result = canal_bench::run_canal_bench(&opts)?;
             print!("{result}");
             if let Some(path) = json {
                 std::fs::write(&path, result.to_json()).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -165,7 +165,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         Command::Export { model, out } => {
             let request = solver_gen::export::ExportRequest::new(
                 &model,
-                env!("MPC_GENERATED_DIR"),
+                ra_mpcc::generated_dir_of(&model).unwrap_or(ra_mpcc::solvers::GENERATED_DIR),
                 concat!(env!("CARGO_MANIFEST_DIR"), "/runtime"),
                 &out,
             );

@@ -6,12 +6,12 @@
 //! that case. Needs a Python with CasADi, found as the build finds it (the build needs one too).
 
 use mpc_runtime::sqp::{SqpSettings, SqpSolver, SqpStatus};
-use ra_mpcc::bench::{
+use canal_bench::{
     closed_loop, max_abs_diff, measured_state, params_at, rel_diff, run_canal_bench, zero_input_rollout, BenchOptions, IpoptReference, Snapshot,
     EGO_START, SAME_MINIMUM_TOL,
 };
-use ra_mpcc::solvers::canal_bench_v1::{self as cb, Kernels};
-use ra_mpcc::vessel;
+use canal_bench::solvers::canal_bench_v1::{self as cb, Kernels};
+use canal_planner::vessel;
 
 /// Relative objective agreement required at the same local minimum.
 const OBJECTIVE_REL_TOL: f64 = 1e-5;

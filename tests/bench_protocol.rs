@@ -1,9 +1,9 @@
 //! canal-bench-v1 protocol pieces: stage parameters, measured state, active-set detection and
 //! the statistics used by the bench command.
 
-use ra_mpcc::bench::{active_set, measured_state, params_at, percentiles, stage_params, zero_input_rollout, Snapshot, ACTIVE_TOL, OBSTACLES};
-use ra_mpcc::solvers::canal_bench_v1::{self as cb, param, Kernels};
-use ra_mpcc::vessel;
+use canal_bench::{active_set, measured_state, params_at, percentiles, stage_params, zero_input_rollout, Snapshot, ACTIVE_TOL, OBSTACLES};
+use canal_bench::solvers::canal_bench_v1::{self as cb, param, Kernels};
+use canal_planner::vessel;
 
 #[test]
 fn stage_k_sees_the_obstacles_at_t_plus_k_tau() {
@@ -74,7 +74,7 @@ fn active_set_flags_the_touched_constraints_only() {
 
 #[test]
 fn rollout_starts_at_the_measured_state_and_holds_zero_input() {
-    let z0 = vessel::State::from_column_slice(&ra_mpcc::bench::EGO_START);
+    let z0 = vessel::State::from_column_slice(&canal_bench::EGO_START);
     let snap = Snapshot { time: 0.0, x0: measured_state(&z0), params: params_at(0.0).unwrap() };
     let (xs, us) = zero_input_rollout(&snap).unwrap();
     assert_eq!(&xs[..cb::NX], &snap.x0);

@@ -2,9 +2,9 @@
 
 use std::sync::Arc;
 
-use ra_mpcc::bfs_nmpc::{BfsPlanner, BfsSettings, Connectivity, PlanOutcome};
-use ra_mpcc::map::OccupancyGrid;
-use ra_mpcc::world::{ObservedVessel, VesselKind};
+use canal_planner::bfs_nmpc::{BfsPlanner, BfsSettings, Connectivity, PlanOutcome};
+use canal_planner::map::OccupancyGrid;
+use canal_planner::world::{ObservedVessel, VesselKind};
 
 /// 21 x 11 cells of 1 m, a wall along column 10 with a one-cell gap in row 8.
 fn wall_with_gap() -> Arc<OccupancyGrid> {
@@ -201,11 +201,11 @@ fn non_finite_start_is_an_error() {
 #[test]
 #[ignore = "timing report"]
 fn plan_timing_on_the_junction_map() {
-    use ra_mpcc::bfs_nmpc::{BfsNmpc, BfsNmpcSettings};
-    use ra_mpcc::sim::ScenarioContext;
+    use canal_planner::bfs_nmpc::{BfsNmpc, BfsNmpcSettings};
+    use canal_sim::simulator::ScenarioContext;
     use std::time::Instant;
     for res in [0.2, 0.1] {
-        let mut geometry = ra_mpcc::canal_maps::herengracht_junction();
+        let mut geometry = canal_sim::canal_maps::herengracht_junction();
         geometry.resolution = res;
         let map = Arc::new(geometry.to_grid().expect("map"));
         let t = Instant::now();
@@ -216,7 +216,7 @@ fn plan_timing_on_the_junction_map() {
             // Main canal, then a right turn into the side canal.
             waypoints: vec![[10.0, 52.0], [64.0, 52.0], [70.0, 46.0], [70.0, 5.0]],
             reference_speed: 1.2,
-            start: ra_mpcc::vessel::State::zeros(),
+            start: canal_planner::vessel::State::zeros(),
             goal_tolerance: 0.5,
             control_period: 0.2,
             thrust_limit: 6.0,

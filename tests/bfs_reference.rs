@@ -1,6 +1,6 @@
 //! Stage reference of the BFS + NMPC tracker from a polyline.
 
-use ra_mpcc::bfs_nmpc::{LocalReference, StageReference};
+use canal_planner::bfs_nmpc::{LocalReference, StageReference};
 use std::f64::consts::PI;
 
 const TAU: f64 = 0.5;

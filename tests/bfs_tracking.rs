@@ -2,11 +2,11 @@
 
 use std::sync::Arc;
 
-use ra_mpcc::bfs_nmpc::{BfsNmpc, PlanOutcome};
-use ra_mpcc::map::OccupancyGrid;
-use ra_mpcc::sim::{ControlOutput, ControlStatus, Controller, ScenarioContext};
-use ra_mpcc::vessel::{self, Input, State};
-use ra_mpcc::world::{ObservedVessel, VesselKind};
+use canal_planner::bfs_nmpc::{BfsNmpc, PlanOutcome};
+use canal_planner::map::OccupancyGrid;
+use canal_sim::simulator::{ControlOutput, ControlStatus, Controller, ScenarioContext};
+use canal_planner::vessel::{self, Input, State};
+use canal_planner::world::{ObservedVessel, VesselKind};
 
 const CONTROL_PERIOD: f64 = 0.2;
 const PLANT_STEP: f64 = 0.05;
@@ -168,7 +168,7 @@ fn heading_across_the_wrap_does_not_upset_the_tracker() {
         assert_eq!(out.status, ControlStatus::Ok, "step {k}");
         // The simulator wraps the heading to (-pi, pi].
         z = plant(&z, &out);
-        z[2] = ra_mpcc::bfs_nmpc::wrap_angle(z[2]);
+        z[2] = canal_planner::geometry::wrap_angle(z[2]);
         assert!((z[1] - 15.0).abs() < 0.1, "step {k}: y = {}", z[1]);
     }
     assert!(z[0] < 95.0 - 20.0, "progress x = {}", z[0]);
@@ -177,8 +177,8 @@ fn heading_across_the_wrap_does_not_upset_the_tracker() {
 
 #[test]
 fn overtakes_a_slow_boat_in_the_simulator() {
-    use ra_mpcc::sim::{simulate, ControlledSpec, Disturbances, Motion, SimError, SimSettings, SimSetup, SimVessel};
-    use ra_mpcc::traffic::{Interpolation, Track, TrackPoint};
+    use canal_sim::simulator::{simulate, ControlledSpec, Disturbances, Motion, SimError, SimSettings, SimSetup, SimVessel};
+    use canal_sim::traffic::{Interpolation, Track, TrackPoint};
     let map = canal();
     let slow = Track::new(
         vec![TrackPoint { t: 0.0, x: 25.0, y: 15.0, heading: 0.0 }, TrackPoint { t: 100.0, x: 65.0, y: 15.0, heading: 0.0 }],
@@ -213,7 +213,7 @@ fn overtakes_a_slow_boat_in_the_simulator() {
     };
     let factory = |method: &str, ctx: &ScenarioContext| -> Result<Box<dyn Controller>, SimError> {
         assert_eq!(method, "bfs-nmpc");
-        Ok(BfsNmpc::factory(ctx)?)
+        Ok(canal_sim::methods::bfs_nmpc_factory(ctx)?)
     };
     let run = simulate(&setup, &factory).expect("simulation");
     assert!(run.goals[0].reached_at.is_some(), "goal not reached");

@@ -5,7 +5,17 @@ mod common;
 
 use common::{fd, Rng};
 use mpc_runtime::HessianMode;
-use ra_mpcc::solvers;
+use canal_bench::solvers::canal_bench_v1;
+use canal_planner::solvers::tracking_nmpc;
+use ra_mpcc::solvers::double_integrator;
+
+/// Every generated model of the workspace: each crate generates the models it uses.
+fn all_models() -> Vec<(&'static str, Box<dyn mpc_runtime::OcpKernels + Send>)> {
+    let mut all = ra_mpcc::solvers::all_models();
+    all.extend(canal_planner::solvers::all_models());
+    all.extend(canal_bench::solvers::all_models());
+    all
+}
 
 /// Random points per model.
 const POINTS: usize = 25;
@@ -17,10 +27,10 @@ fn registry_lists_every_model_file() {
     let files = solver_gen::discover_models(&common::repo_root().join("models")).expect("models/");
     let mut from_files: Vec<String> = files.iter().map(|f| solver_gen::model_name(f).expect("name")).collect();
     from_files.sort();
-    let mut registered: Vec<&str> = solvers::all_models().iter().map(|(n, _)| *n).collect();
+    let mut registered: Vec<&str> = all_models().iter().map(|(n, _)| *n).collect();
     registered.sort();
     assert_eq!(registered, from_files);
-    for (name, k) in solvers::all_models() {
+    for (name, k) in all_models() {
         assert_eq!(k.info().name, name);
     }
 }
@@ -28,7 +38,7 @@ fn registry_lists_every_model_file() {
 #[test]
 fn derivatives_match_finite_differences_for_every_model() {
     let mut rng = Rng::new(0x5eed_f00d);
-    let models = solvers::all_models();
+    let models = all_models();
     assert!(!models.is_empty(), "no generated models");
     for (name, mut k) in models {
         fd::check_model(name, k.as_mut(), &mut rng, POINTS);
@@ -40,7 +50,7 @@ fn derivatives_match_finite_differences_for_every_model() {
 #[test]
 fn gauss_newton_equals_exact_hessian_for_linear_residual() {
     let mut rng = Rng::new(7);
-    let mut k = solvers::double_integrator::Kernels::new();
+    let mut k = double_integrator::Kernels::new();
     for _ in 0..POINTS {
         let pt = fd::random_point(&k, &mut rng);
         let diff = fd::gn_residual_curvature(&mut k, &pt);
@@ -55,8 +65,8 @@ fn gauss_newton_equals_exact_hessian_for_linear_residual() {
 fn gauss_newton_is_psd_for_pure_least_squares() {
     use mpc_runtime::OcpKernels;
     let mut rng = Rng::new(11);
-    let mut k = solvers::tracking_nmpc::Kernels::new();
-    let nz = solvers::tracking_nmpc::NX + solvers::tracking_nmpc::NU;
+    let mut k = tracking_nmpc::Kernels::new();
+    let nz = tracking_nmpc::NX + tracking_nmpc::NU;
     for _ in 0..POINTS {
         let pt = fd::random_point(&k, &mut rng);
         let mut h = vec![0.0; nz * nz];
@@ -72,7 +82,7 @@ fn gauss_newton_is_psd_for_pure_least_squares() {
 #[test]
 fn wrong_lengths_are_errors_not_panics() {
     use mpc_runtime::KernelError;
-    for (name, mut k) in solvers::all_models() {
+    for (name, mut k) in all_models() {
         let d = k.info().dims;
         let (x, u, p) = (vec![0.0; d.nx], vec![0.0; d.nu], vec![0.0; d.np]);
         let mut xn = vec![0.0; d.nx + 1];
@@ -88,17 +98,17 @@ fn wrong_lengths_are_errors_not_panics() {
 fn instances_are_independent_across_threads() {
     use mpc_runtime::OcpKernels;
     let run = || {
-        let mut k = solvers::canal_bench_v1::Kernels::new();
-        let p = solvers::canal_bench_v1::Params::default().to_vec();
+        let mut k = canal_bench_v1::Kernels::new();
+        let p = canal_bench_v1::Params::default().to_vec();
         let mut rng = Rng::new(3);
-        let nz = solvers::canal_bench_v1::NX + solvers::canal_bench_v1::NU;
+        let nz = canal_bench_v1::NX + canal_bench_v1::NU;
         let mut acc = 0.0;
         for _ in 0..2000 {
-            let x = rng.vec(solvers::canal_bench_v1::NX, -1.0, 1.0);
-            let u = rng.vec(solvers::canal_bench_v1::NU, -6.0, 6.0);
+            let x = rng.vec(canal_bench_v1::NX, -1.0, 1.0);
+            let u = rng.vec(canal_bench_v1::NU, -6.0, 6.0);
             let mut h = vec![0.0; nz * nz];
-            let lam = rng.vec(solvers::canal_bench_v1::NX, -1.0, 1.0);
-            let mu = rng.vec(solvers::canal_bench_v1::NH, 0.0, 1.0);
+            let lam = rng.vec(canal_bench_v1::NX, -1.0, 1.0);
+            let mu = rng.vec(canal_bench_v1::NH, 0.0, 1.0);
             k.stage_hessian(HessianMode::Exact, &x, &u, &p, 1.0, &lam, &mu, &mut h).expect("hess");
             acc += h.iter().sum::<f64>();
         }
@@ -207,7 +217,7 @@ fn checker_detects_small_derivative_errors() {
         Mutation::StageHessian,
         Mutation::TerminalHessian,
     ] {
-        let mut k = Mutated { inner: solvers::double_integrator::Kernels::new(), mutation };
+        let mut k = Mutated { inner: double_integrator::Kernels::new(), mutation };
         let caught = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             fd::check_model("mutated", &mut k, &mut Rng::new(1), 3);
         }));

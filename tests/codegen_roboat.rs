@@ -1,13 +1,13 @@
 //! The generated `canal_bench_v1` dynamics kernel against the hand-written Roboat model
-//! (`src/vessel.rs`): one RK4 step over tau, and its Jacobians by the chain rule.
+//! (`planner/src/vessel.rs`): one RK4 step over tau, and its Jacobians by the chain rule.
 
 mod common;
 
 use common::Rng;
 use mpc_runtime::OcpKernels;
 use nalgebra::{SMatrix, SVector};
-use ra_mpcc::solvers::canal_bench_v1 as bench;
-use ra_mpcc::vessel::{self, Input, State, NU, NX};
+use canal_bench::solvers::canal_bench_v1 as bench;
+use canal_planner::vessel::{self, Input, State, NU, NX};
 
 /// Agreement of generated and hand-written values (relative, floor 1).
 const REL_TOL: f64 = 1e-10;

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use mpc_runtime::sqp::{OcpProblem, SqpSettings, SqpSolver, SqpStatus};
-use ra_mpcc::solvers::canal_bench_v1 as bench;
+use canal_bench::solvers::canal_bench_v1 as bench;
 use solver_gen::export::{export_model, ExportRequest, ExportSummary};
 
 /// Agreement required between the C library and the Rust solve (same code, same kernels:
@@ -25,7 +25,7 @@ fn repo() -> PathBuf {
 fn export_and_copy(dest: &Path) -> ExportSummary {
     let export_tmp = tempfile::tempdir().expect("temp dir");
     let out = export_tmp.path().join("canal_bench_v1_export");
-    let req = ExportRequest::new("canal-bench-v1", env!("MPC_GENERATED_DIR"), repo().join("runtime"), &out);
+    let req = ExportRequest::new("canal-bench-v1", canal_bench::solvers::GENERATED_DIR, repo().join("runtime"), &out);
     let summary = export_model(&req).unwrap_or_else(|e| panic!("export failed: {e}"));
     assert_eq!(summary.model, "canal_bench_v1");
     assert!(summary.memory_size > 0);

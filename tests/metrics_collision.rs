@@ -3,10 +3,11 @@
 
 use std::f64::consts::PI;
 
-use ra_mpcc::map::OccupancyGrid;
-use ra_mpcc::metrics::{footprint_ellipse_clearance, footprint_map_clearance, map_distance, point_ellipse_signed_distance};
-use ra_mpcc::vessel::R_DISC;
-use ra_mpcc::world::{ObservedVessel, VesselKind};
+use canal_planner::map::OccupancyGrid;
+use canal_planner::geometry::point_ellipse_signed_distance;
+use canal_sim::metrics::{footprint_ellipse_clearance, footprint_map_clearance, map_distance};
+use canal_planner::vessel::R_DISC;
+use canal_planner::world::{ObservedVessel, VesselKind};
 
 /// Brute-force distance to the ellipse boundary by dense sampling.
 fn brute(a: f64, b: f64, x: f64, y: f64) -> f64 {

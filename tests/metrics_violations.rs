@@ -3,10 +3,10 @@
 
 use std::f64::consts::PI;
 
-use ra_mpcc::metrics::{agent_metrics, regions_occupied, violations, Encounter, Handedness, NormZones};
-use ra_mpcc::map::OccupancyGrid;
-use ra_mpcc::sim::{ControlRecord, ControlStatus, GoalOutcome, RunRecord, Sample, VesselInfo};
-use ra_mpcc::world::{ObservedVessel, VesselKind};
+use canal_sim::metrics::{agent_metrics, regions_occupied, violations, Encounter, Handedness, NormZones};
+use canal_planner::map::OccupancyGrid;
+use canal_sim::simulator::{ControlRecord, ControlStatus, GoalOutcome, RunRecord, Sample, VesselInfo};
+use canal_planner::world::{ObservedVessel, VesselKind};
 
 const DT: f64 = 0.05;
 

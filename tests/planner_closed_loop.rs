@@ -4,10 +4,10 @@
 
 use std::sync::Arc;
 
-use ra_mpcc::map::OccupancyGrid;
-use ra_mpcc::planner::{Method, PlanStatus, Planner, PlannerSettings};
-use ra_mpcc::vessel::{self, Input, State};
-use ra_mpcc::world::{ObservedVessel, VesselKind};
+use canal_planner::map::OccupancyGrid;
+use canal_planner::mpcc::{Method, PlanStatus, Planner, PlannerSettings};
+use canal_planner::vessel::{self, Input, State};
+use canal_planner::world::{ObservedVessel, VesselKind};
 
 /// A straight canal along x, `half_width` m from the centre line to each quay.
 fn canal(half_width: f64) -> Arc<OccupancyGrid> {

@@ -1,8 +1,8 @@
 //! Occupancy grids: ROS map_server files, cell geometry and the exact distance transform
-//! (src/map.rs).
+//! (planner/src/map.rs).
 
 use proptest::prelude::*;
-use ra_mpcc::map::{CellState, MapError, OccupancyGrid};
+use canal_planner::map::{CellState, MapError, OccupancyGrid};
 use std::path::Path;
 
 fn write(dir: &Path, name: &str, bytes: &[u8]) {

@@ -1,6 +1,6 @@
-//! Reference path: C2 natural spline re-parametrised by arc length (src/path.rs).
+//! Reference path: C2 natural spline re-parametrised by arc length (planner/src/path.rs).
 
-use ra_mpcc::path::{PathError, ReferencePath};
+use canal_planner::path::{PathError, ReferencePath};
 
 /// |d p / d theta| must be 1 within this along [0, L].
 const SPEED_TOL: f64 = 1e-3;

@@ -1,8 +1,8 @@
-//! Regulation costs J_HO and J_RoW (src/regulation.rs, paper eqs. 5-9).
+//! Regulation costs J_HO and J_RoW (planner/src/regulation.rs, paper eqs. 5-9).
 
-use ra_mpcc::regulation::{ho_centre, j_ho, j_ho_expanded, j_reg, j_row, row_centre, sample_cost_field, FieldGrid, RegulationError, RegulationParams};
-use ra_mpcc::situation::ObstacleStageParams;
-use ra_mpcc::vessel::R_DISC;
+use canal_planner::regulation::{ho_centre, j_ho, j_ho_expanded, j_reg, j_row, row_centre, sample_cost_field, FieldGrid, RegulationError, RegulationParams};
+use canal_planner::situation::ObstacleStageParams;
+use canal_planner::vessel::R_DISC;
 
 const TOL: f64 = 1e-12;
 

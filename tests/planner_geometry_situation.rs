@@ -1,11 +1,12 @@
-//! Encounter regions, priority rules and constant-velocity prediction (src/situation.rs).
+//! Encounter regions, priority rules and constant-velocity prediction (planner/src/situation.rs).
 
-use ra_mpcc::situation::{
-    assess, classify, obstacle_stage_params, predict_positions, wrap_angle, Kinematics, Priority, Region, CROSSING_BEARING_DEG, HEAD_ON_BEARING_DEG,
+use canal_planner::geometry::wrap_angle;
+use canal_planner::situation::{
+    assess, classify, obstacle_stage_params, predict_positions, Kinematics, Priority, Region, CROSSING_BEARING_DEG, HEAD_ON_BEARING_DEG,
     OVERTAKING_BEARING_DEG, PRIORITY_LENGTH, RECIPROCAL_HEADING_DEG, SAME_HEADING_DEG,
 };
-use ra_mpcc::vessel::State;
-use ra_mpcc::world::{ObservedVessel, VesselKind};
+use canal_planner::vessel::State;
+use canal_planner::world::{ObservedVessel, VesselKind};
 
 /// Just inside / outside an angular limit [deg].
 const EPS_DEG: f64 = 0.1;

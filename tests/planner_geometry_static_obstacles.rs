@@ -1,9 +1,9 @@
-//! Static-obstacle half-planes from the occupancy grid (src/static_obstacles.rs).
+//! Static-obstacle half-planes from the occupancy grid (planner/src/static_obstacles.rs).
 
 use proptest::prelude::*;
-use ra_mpcc::map::OccupancyGrid;
-use ra_mpcc::static_obstacles::{halfplanes_for_disc, halfplanes_for_discs, HalfPlane, HalfPlaneSettings};
-use ra_mpcc::vessel::disc_centres;
+use canal_planner::map::OccupancyGrid;
+use canal_planner::static_obstacles::{halfplanes_for_disc, halfplanes_for_discs, HalfPlane, HalfPlaneSettings};
+use canal_planner::vessel::disc_centres;
 
 const RES: f64 = 0.1;
 /// Geometric tolerance [m] (the planes are built from exact cell boundaries).

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use ra_mpcc::scenario::{OtherMotion, Scenario, ScenarioError};
+use canal_sim::scenario::{OtherMotion, Scenario, ScenarioError};
 
 fn readme_example() -> String {
     let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/README.md")).unwrap();
@@ -34,7 +34,7 @@ fn readme_example_parses_and_instantiates() {
     assert_ne!(a.seed, b.seed, "runs differ");
     assert_eq!(a.seed, c.seed, "methods meet the same traffic");
     // Variation moved the recorded track but stays within the configured bounds.
-    let (ra_mpcc::sim::Motion::Recorded(ta), ra_mpcc::sim::Motion::Recorded(tb)) = (&a.vessels[1].motion, &b.vessels[1].motion) else { panic!() };
+    let (canal_sim::simulator::Motion::Recorded(ta), canal_sim::simulator::Motion::Recorded(tb)) = (&a.vessels[1].motion, &b.vessels[1].motion) else { panic!() };
     assert_ne!(ta, tb);
     assert!(ta.start_time().abs() <= 3.0 + 1e-9);
 }

@@ -5,8 +5,8 @@
 
 use std::path::Path;
 
-use ra_mpcc::canal_maps;
-use ra_mpcc::scenario::{load_suite, OtherMotion};
+use canal_sim::canal_maps;
+use canal_sim::scenario::{load_suite, OtherMotion};
 
 fn scenarios_dir() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")
@@ -19,7 +19,7 @@ fn committed_suites_match_the_generator() {
         canal_maps::write_scenario_suites(&dir).unwrap();
     }
     for suite in ["paper", "multi"] {
-        for f in ra_mpcc::scenario::suite_files(&dir.join(suite)).unwrap() {
+        for f in canal_sim::scenario::suite_files(&dir.join(suite)).unwrap() {
             let name = f.file_name().unwrap().to_string_lossy().to_string();
             let expected = canal_maps::scenario_suite_text(suite, &name).unwrap_or_else(|| panic!("{suite}/{name} is not a generated file"));
             let actual = std::fs::read_to_string(&f).unwrap();

@@ -5,11 +5,11 @@ mod sim_support;
 
 use std::sync::{Arc, Mutex};
 
-use ra_mpcc::canal_maps::builtin_map;
-use ra_mpcc::metrics::{run_metrics, NormZones};
-use ra_mpcc::sim::*;
-use ra_mpcc::vessel::{self, State};
-use ra_mpcc::world::ObservedVessel;
+use canal_sim::canal_maps::builtin_map;
+use canal_sim::metrics::{run_metrics, NormZones};
+use canal_sim::simulator::*;
+use canal_planner::vessel::{self, State};
+use canal_planner::world::ObservedVessel;
 use sim_support::{ConstantThrust, PdController};
 
 fn roboat(method: &str, start: [f64; 4], waypoints: Vec<[f64; 2]>) -> SimVessel {

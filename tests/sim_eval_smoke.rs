@@ -3,8 +3,8 @@
 
 mod sim_support;
 
-use ra_mpcc::eval::{run_single, run_suite, EvalError, EvalOptions, MethodRegistry};
-use ra_mpcc::sim::{Controller, RunRecord};
+use canal_sim::eval::{run_single, run_suite, EvalError, EvalOptions, MethodRegistry};
+use canal_sim::simulator::{Controller, RunRecord};
 use sim_support::PdController;
 
 const HEAD_ON: &str = r#"
@@ -85,8 +85,8 @@ fn smoke_evaluation_writes_report_json_runs_and_figures() {
         let path = out.join(r.file.as_ref().unwrap());
         let rec: RunRecord = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
         assert_eq!(rec.scenario, r.scenario);
-        let map = ra_mpcc::scenario::load_map_cached(&rec.map).unwrap();
-        assert_eq!(ra_mpcc::metrics::run_metrics(&rec, &map, &report.zones), r.agents);
+        let map = canal_sim::scenario::load_map_cached(&rec.map).unwrap();
+        assert_eq!(canal_sim::metrics::run_metrics(&rec, &map, &report.zones), r.agents);
     }
     // Same seed, same variation across reruns; different runs differ.
     assert_ne!(report.runs[0].seed, report.runs[1].seed);

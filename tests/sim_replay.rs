@@ -2,7 +2,8 @@
 
 use std::f64::consts::PI;
 
-use ra_mpcc::traffic::{generate_human_like, wrap_angle, HumanLikeParams, Interpolation, Track, TrackError, TrackPoint};
+use canal_planner::geometry::wrap_angle;
+use canal_sim::traffic::{generate_human_like, HumanLikeParams, Interpolation, Track, TrackError, TrackPoint};
 
 const TOL: f64 = 1e-9;
 

@@ -6,8 +6,8 @@ mod sim_support;
 
 use std::path::Path;
 
-use ra_mpcc::eval::{run_suite, EvalOptions, MethodRegistry};
-use ra_mpcc::sim::Controller;
+use canal_sim::eval::{run_suite, EvalOptions, MethodRegistry};
+use canal_sim::simulator::Controller;
 use sim_support::PdController;
 
 #[test]
@@ -29,5 +29,5 @@ fn render_suites_with_the_pd_controller() {
         let r = run_suite(&opts, &reg).unwrap();
         eprintln!("{suite}: {} runs in {:.2} s; wall per run {:?}", r.runs.len(), t.elapsed().as_secs_f64(), r.runs.iter().map(|x| x.wall_s).collect::<Vec<_>>());
     }
-    ra_mpcc::canal_maps::generate_maps(&root.join("target/sim-visual/maps")).unwrap();
+    canal_sim::canal_maps::generate_maps(&root.join("target/sim-visual/maps")).unwrap();
 }

@@ -25,6 +25,9 @@ use crate::Error;
 /// ~1.6x faster but only matters on a model edit (a few seconds). -O2 it is.
 pub const DEFAULT_OPT_LEVEL: &str = "2";
 
+/// Environment variable overriding [`DEFAULT_OPT_LEVEL`].
+pub const OPT_LEVEL_ENV: &str = "MPC_KERNEL_OPT_LEVEL";
+
 /// How to invoke the C compiler.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct CompileOptions {
@@ -46,7 +49,7 @@ impl CompileOptions {
         Ok(Self {
             target: var("TARGET")?,
             host: var("HOST")?,
-            opt_level: std::env::var("MPC_KERNEL_OPT_LEVEL").unwrap_or_else(|_| DEFAULT_OPT_LEVEL.to_string()),
+            opt_level: std::env::var(OPT_LEVEL_ENV).unwrap_or_else(|_| DEFAULT_OPT_LEVEL.to_string()),
             cargo_metadata: true,
         })
     }

@@ -22,6 +22,7 @@
 #![deny(missing_docs)]
 
 pub mod bindings;
+pub mod build_script;
 pub mod compile;
 pub mod export;
 pub mod hash;
@@ -32,6 +33,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 pub use bindings::render_solvers;
+pub use build_script::Builder;
 pub use compile::CompileOptions;
 pub use manifest::Manifest;
 pub use python::{find_python, Python, CASADI_VERSION};

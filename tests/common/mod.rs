@@ -6,27 +6,19 @@ pub mod fd;
 
 use std::path::{Path, PathBuf};
 
-/// SplitMix64: deterministic, dependency-free random numbers for test points.
-pub struct Rng(u64);
+/// Seeded random test points: the project's one generator ([`canal_sim::rng::SimRng`]) with
+/// a vector helper.
+pub struct Rng(canal_sim::rng::SimRng);
 
 impl Rng {
     /// A generator with a fixed seed.
     pub fn new(seed: u64) -> Self {
-        Rng(seed)
-    }
-
-    /// Next raw 64-bit value.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        Rng(canal_sim::rng::SimRng::new(seed))
     }
 
     /// Uniform in `[lo, hi)`.
     pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
+        self.0.uniform(lo, hi)
     }
 
     /// `n` values uniform in `[lo, hi)`.

@@ -2,9 +2,9 @@
 //! towards a look-ahead point on the waypoint polyline (ignores other vessels), and helpers.
 #![allow(dead_code)]
 
-use ra_mpcc::sim::{ControlOutput, Controller, ScenarioContext};
-use ra_mpcc::vessel::{self, State};
-use ra_mpcc::world::ObservedVessel;
+use canal_sim::simulator::{ControlOutput, Controller, ScenarioContext};
+use canal_planner::vessel::{self, State};
+use canal_planner::world::ObservedVessel;
 
 /// PD waypoint follower.
 pub struct PdController {
@@ -62,7 +62,7 @@ impl Controller for PdController {
         self.measured.push(*z);
         let (tgt, remaining) = self.target([z[0], z[1]]);
         let psi_d = (tgt[1] - z[1]).atan2(tgt[0] - z[0]);
-        let e = ra_mpcc::traffic::wrap_angle(psi_d - z[2]);
+        let e = canal_planner::geometry::wrap_angle(psi_d - z[2]);
         let u_d = self.u_ref * (remaining / 3.0).clamp(0.3, 1.0);
         // Generalised forces: surge = damping feed-forward + P; sway damps the sway velocity
         // (the Munk moment of a sliding hull destabilises the heading otherwise); yaw = PD.

@@ -21,139 +21,14 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::map::OccupancyGrid;
+use canal_planner::geometry::wrap_angle;
+use canal_planner::map::OccupancyGrid;
+use canal_planner::vessel::{self, Input, State};
+use canal_planner::world::{ObservedVessel, ThrustCommand, VesselKind};
+pub use canal_planner::{ControlOutput, ControlStatus, Controller, ScenarioContext};
+
+use crate::rng::SimRng;
 use crate::traffic::Track;
-use crate::vessel::{self, Input, State};
-use crate::world::{ObservedVessel, ThrustCommand, VesselKind};
-
-/// Small seeded random number generator (SplitMix64) with uniform and normal draws. Written
-/// here so a run is reproducible from its seed without depending on a crate's stream stability.
-#[derive(Debug, Clone)]
-pub struct SimRng {
-    state: u64,
-    spare_normal: Option<f64>,
-}
-
-impl SimRng {
-    /// Generator from a seed.
-    pub fn new(seed: u64) -> Self {
-        Self { state: seed ^ 0x5DEE_CE66_D1CE_4E5B, spare_normal: None }
-    }
-    /// Derive an independent generator for a sub-stream `k` (e.g. per vessel).
-    pub fn fork(&self, k: u64) -> Self {
-        let mut r = Self::new(self.state.wrapping_add(k.wrapping_mul(0x9E37_79B9_7F4A_7C15)));
-        r.next_u64();
-        r
-    }
-    /// Next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    pub fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-    /// Uniform in [lo, hi).
-    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.next_f64()
-    }
-    /// Standard normal (Box-Muller).
-    pub fn normal(&mut self) -> f64 {
-        if let Some(z) = self.spare_normal.take() {
-            return z;
-        }
-        let u1 = self.next_f64().max(1e-300);
-        let u2 = self.next_f64();
-        let r = (-2.0 * u1.ln()).sqrt();
-        let (s, c) = (2.0 * std::f64::consts::PI * u2).sin_cos();
-        self.spare_normal = Some(r * s);
-        r * c
-    }
-}
-
-/// Stable 64-bit hash of a string (FNV-1a), used to derive per-scenario seeds.
-pub fn hash_str(s: &str) -> u64 {
-    s.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
-}
-
-/// Outcome of one controller call (non-convergence is a status, not an error).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case", tag = "status", content = "detail")]
-pub enum ControlStatus {
-    /// A converged plan.
-    Ok,
-    /// The solver did not converge or failed; `command` is the fallback (zero thrust in the paper).
-    SolverFailure(String),
-    /// The controller considered its input state invalid (e.g. NaN, far off the path).
-    InvalidState(String),
-}
-
-impl ControlStatus {
-    /// Whether this is [`ControlStatus::Ok`].
-    pub fn is_ok(&self) -> bool {
-        matches!(self, ControlStatus::Ok)
-    }
-}
-
-/// What a controller returns each control period.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ControlOutput {
-    /// Thruster forces f1..f4 [N] to hold for the next period.
-    pub command: ThrustCommand,
-    /// Solver outcome.
-    pub status: ControlStatus,
-    /// Wall time of the solve [ms].
-    pub solve_ms: f64,
-    /// Predicted poses (x, y, psi) per stage; may be empty.
-    pub predicted: Vec<[f64; 3]>,
-    /// Total slack used by soft constraints (0 when all hard constraints hold or none exist).
-    pub slack_used: f64,
-}
-
-impl ControlOutput {
-    /// A successful output with no prediction.
-    pub fn ok(command: ThrustCommand) -> Self {
-        Self { command, status: ControlStatus::Ok, solve_ms: 0.0, predicted: Vec::new(), slack_used: 0.0 }
-    }
-}
-
-/// A motion planner / controller for one vessel (RA-MPCC, LMPCC, BFS+NMPC, test controllers).
-pub trait Controller: Send {
-    /// Method name (for reports).
-    fn name(&self) -> &str;
-    /// Command for the next control period, given the time, the measured own state
-    /// z = [x, y, psi, u, v, r, theta] (theta = the true progress integrated by the plant; a
-    /// planner re-projects it on its path) and the other vessels as observed now.
-    fn control(&mut self, t: f64, measured: &State, others: &[ObservedVessel]) -> ControlOutput;
-}
-
-/// Everything a controller gets at construction.
-#[derive(Debug, Clone)]
-pub struct ScenarioContext {
-    /// Scenario name.
-    pub scenario: String,
-    /// Static map.
-    pub map: Arc<OccupancyGrid>,
-    /// Index of the controlled vessel in the scenario (0 = ego); equals its `ObservedVessel::id`.
-    pub vessel_id: usize,
-    /// Global path waypoints [[x, y], ...] [m].
-    pub waypoints: Vec<[f64; 2]>,
-    /// Reference surge speed u_ref [m/s].
-    pub reference_speed: f64,
-    /// Initial state.
-    pub start: State,
-    /// Distance to the last waypoint at which the goal counts as reached [m].
-    pub goal_tolerance: f64,
-    /// Control period [s].
-    pub control_period: f64,
-    /// Thrust limit actually applied by the plant [N] (min of the vessel's F_MAX and any
-    /// saturation disturbance).
-    pub thrust_limit: f64,
-}
 
 /// Error a controller factory returns when it cannot build a controller.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -610,7 +485,7 @@ pub fn simulate(
             if let Some(n) = &setup.disturbances.noise {
                 measured[0] += n.position_std * c.rng.normal();
                 measured[1] += n.position_std * c.rng.normal();
-                measured[2] = crate::traffic::wrap_angle(measured[2] + n.heading_std * c.rng.normal());
+                measured[2] = wrap_angle(measured[2] + n.heading_std * c.rng.normal());
                 measured[3] += n.velocity_std * c.rng.normal();
                 measured[4] += n.velocity_std * c.rng.normal();
                 measured[5] += n.yaw_rate_std * c.rng.normal();
@@ -652,7 +527,7 @@ pub fn simulate(
                 let next = vessel::rk4_step_with(&c.state, &c.command, h, body, setup.disturbances.current);
                 if next.iter().all(|x| x.is_finite()) {
                     c.state = next;
-                    c.state[2] = crate::traffic::wrap_angle(c.state[2]);
+                    c.state[2] = wrap_angle(c.state[2]);
                 } else {
                     c.diverged = true;
                 }

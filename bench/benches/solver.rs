@@ -15,9 +15,9 @@ use std::time::Duration;
 use criterion::{criterion_group, criterion_main, Criterion};
 use mpc_runtime::sqp::{OcpProblem, SqpSettings, SqpSolver};
 use mpc_runtime::{OcpQp, QpSolution, QpSolver};
-use ra_mpcc::bench::{closed_loop, measured_state, params_at, zero_input_rollout, Snapshot, EGO_START};
-use ra_mpcc::solvers::canal_bench_v1::Kernels;
-use ra_mpcc::vessel;
+use canal_bench::{closed_loop, measured_state, params_at, zero_input_rollout, Snapshot, EGO_START};
+use canal_bench::solvers::canal_bench_v1::Kernels;
+use canal_planner::vessel;
 
 /// Closed-loop step of the mid-run snapshot.
 const MID_STEP: usize = 35;
@@ -56,7 +56,7 @@ fn bench(c: &mut Criterion) {
     let settings = SqpSettings::default();
     for case in cases() {
         let qp = first_qp(&case, &settings);
-        let mut qp_solver = QpSolver::new(&qp, settings.effective_qp_settings(&ra_mpcc::solvers::canal_bench_v1::INFO.dims)).expect("QP solver");
+        let mut qp_solver = QpSolver::new(&qp, settings.effective_qp_settings(&canal_bench::solvers::canal_bench_v1::INFO.dims)).expect("QP solver");
         let mut sol = QpSolution::for_qp(&qp);
         let qp_rep = qp_solver.solve(&qp, &mut sol).expect("QP solve");
 

@@ -1,8 +1,8 @@
 use std::sync::Arc;
-use ra_mpcc::map::OccupancyGrid;
-use ra_mpcc::planner::{Method, Planner, PlannerSettings};
-use ra_mpcc::vessel::{self, Input, State};
-use ra_mpcc::world::{ObservedVessel, VesselKind};
+use canal_planner::map::OccupancyGrid;
+use canal_planner::mpcc::{Method, Planner, PlannerSettings};
+use canal_planner::vessel::{self, Input, State};
+use canal_planner::world::{ObservedVessel, VesselKind};
 fn main() {
     let hw = 6.0; let res = 0.2;
     let map = Arc::new(OccupancyGrid::from_fn((140.0/res) as usize, ((2.0*hw+4.0)/res) as usize, res, [-20.0, -hw-2.0, 0.0], |_, y| y.abs() > hw).unwrap());
@@ -13,7 +13,7 @@ fn main() {
         let o = ObservedVessel { id: 1, x: 45.0 - t, y: 0.0, heading: std::f64::consts::PI, vx: -1.0, vy: 0.0, length: 4.0, width: 1.6, kind: VesselKind::Motorboat };
         let plan = planner.plan(&z, &[o]);
         let r = &plan.report;
-        if i % 5 == 0 || !matches!(plan.status, ra_mpcc::planner::PlanStatus::Ok) {
+        if i % 5 == 0 || !matches!(plan.status, canal_planner::mpcc::PlanStatus::Ok) {
             println!("t={t:.1} z=({:.2},{:.2},{:.2},u={:.2}) st={:?} it={} qp={} res=({:.1e},{:.1e},{:.1e},{:.1e}) ms={:.1} cmd={:.2?} viol={:?}", z[0], z[1], z[2], z[3], plan.status, r.iterations, r.qp_iterations, r.res_stat, r.res_eq, r.res_ineq, r.res_comp, plan.plan_ms, plan.command, r.violations().next());
         }
         let f = Input::from_row_slice(&plan.command);

@@ -8,6 +8,8 @@
 //! chord, so the corners of the shortcut polyline do not become heading steps, and are
 //! unwrapped relative to the current heading so that no stage sees a 2 pi jump.
 
+use crate::geometry::wrap_angle;
+
 /// One stage of the tracking reference.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StageReference {
@@ -142,13 +144,3 @@ impl LocalReference {
     }
 }
 
-/// Angle wrapped to (-pi, pi].
-pub fn wrap_angle(a: f64) -> f64 {
-    let two_pi = 2.0 * std::f64::consts::PI;
-    let w = a - two_pi * (a / two_pi).round();
-    if w <= -std::f64::consts::PI {
-        w + two_pi
-    } else {
-        w
-    }
-}

@@ -8,8 +8,8 @@ use std::path::Path;
 use plotters::prelude::*;
 use thiserror::Error;
 
-use crate::map::OccupancyGrid;
-use crate::sim::RunRecord;
+use canal_planner::map::OccupancyGrid;
+use crate::simulator::RunRecord;
 
 /// Plotting failures.
 #[derive(Debug, Error)]
@@ -161,7 +161,7 @@ pub fn plot_run(record: &RunRecord, map: &OccupancyGrid, path: &Path, title: &st
     // Global paths.
     for id in &controlled {
         let wps = &record.vessels[*id].waypoints;
-        let pts: Vec<(f64, f64)> = match crate::path::ReferencePath::from_waypoints(wps) {
+        let pts: Vec<(f64, f64)> = match canal_planner::path::ReferencePath::from_waypoints(wps) {
             Ok(rp) => {
                 let n = (rp.length() / 0.5).ceil().max(2.0) as usize;
                 (0..=n).map(|i| rp.position(rp.length() * i as f64 / n as f64)).map(|p| (p[0], p[1])).collect()

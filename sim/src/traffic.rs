@@ -11,17 +11,9 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::sim::SimRng;
+use canal_planner::geometry::wrap_angle;
 
-/// Wrap an angle to (-pi, pi].
-pub fn wrap_angle(a: f64) -> f64 {
-    let two_pi = 2.0 * std::f64::consts::PI;
-    let mut w = (a + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI;
-    if w <= -std::f64::consts::PI {
-        w += two_pi;
-    }
-    w
-}
+use crate::rng::SimRng;
 
 /// One time-stamped report of a recorded track.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

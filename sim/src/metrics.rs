@@ -50,11 +50,13 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::map::OccupancyGrid;
-use crate::sim::{RunRecord, VesselInfo};
-use crate::traffic::wrap_angle;
-use crate::vessel;
-use crate::world::ObservedVessel;
+use canal_planner::geometry::{point_ellipse_signed_distance, wrap_angle};
+use canal_planner::map::OccupancyGrid;
+use canal_planner::vessel;
+use canal_planner::world::ObservedVessel;
+
+use crate::simulator::{RunRecord, VesselInfo};
+use crate::stats;
 
 /// A rectangle in scaled ego-frame units.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -234,69 +236,6 @@ pub fn violations(record: &RunRecord, ego: usize, zones: &NormZones) -> Vec<Viol
     events
 }
 
-/// Distance from (px, py) to the ellipse x^2/a^2 + y^2/b^2 = 1 (axis-aligned, centred),
-/// negative inside (Eberly, "Distance from a point to an ellipse", robust bisection).
-pub fn point_ellipse_signed_distance(a: f64, b: f64, px: f64, py: f64) -> f64 {
-    // Work in the first quadrant with e0 >= e1.
-    let (e0, e1, y0, y1) = if a >= b { (a, b, px.abs(), py.abs()) } else { (b, a, py.abs(), px.abs()) };
-    let inside = (y0 / e0).powi(2) + (y1 / e1).powi(2) < 1.0;
-    let d = if y1 > 0.0 {
-        if y0 > 0.0 {
-            let (z0, z1) = (y0 / e0, y1 / e1);
-            let g = z0 * z0 + z1 * z1 - 1.0;
-            if g != 0.0 {
-                let r0 = (e0 / e1).powi(2);
-                let sbar = robust_root(r0, z0, z1, g);
-                let x0 = r0 * y0 / (sbar + r0);
-                let x1 = y1 / (sbar + 1.0);
-                (x0 - y0).hypot(x1 - y1)
-            } else {
-                0.0
-            }
-        } else {
-            (y1 - e1).abs()
-        }
-    } else {
-        let numer0 = e0 * y0;
-        let denom0 = e0 * e0 - e1 * e1;
-        if numer0 < denom0 {
-            let xde0 = numer0 / denom0;
-            let x0 = e0 * xde0;
-            let x1 = e1 * (1.0 - xde0 * xde0).max(0.0).sqrt();
-            (x0 - y0).hypot(x1)
-        } else {
-            (y0 - e0).abs()
-        }
-    };
-    if inside {
-        -d
-    } else {
-        d
-    }
-}
-
-fn robust_root(r0: f64, z0: f64, z1: f64, g: f64) -> f64 {
-    let n0 = r0 * z0;
-    let mut s0 = z1 - 1.0;
-    let mut s1 = if g < 0.0 { 0.0 } else { n0.hypot(z1) - 1.0 };
-    let mut s = 0.0;
-    for _ in 0..200 {
-        s = 0.5 * (s0 + s1);
-        if s == s0 || s == s1 {
-            break;
-        }
-        let r = (n0 / (s + r0)).powi(2) + (z1 / (s + 1.0)).powi(2) - 1.0;
-        if r > 0.0 {
-            s0 = s;
-        } else if r < 0.0 {
-            s1 = s;
-        } else {
-            break;
-        }
-    }
-    s
-}
-
 /// Clearance between the Roboat footprint at pose (x, y, psi) and another vessel's ellipse:
 /// min over the discs of (signed distance of the disc centre to the ellipse - r_disc);
 /// <= 0 means overlap (collision).
@@ -382,21 +321,6 @@ pub struct AgentMetrics {
     pub solver_failures: usize,
 }
 
-/// Median of a slice (0 for empty).
-pub fn median(v: &[f64]) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    let n = s.len();
-    if n % 2 == 1 {
-        s[n / 2]
-    } else {
-        0.5 * (s[n / 2 - 1] + s[n / 2])
-    }
-}
-
 /// Metrics of controlled vessel `ego` of a record.
 pub fn agent_metrics(record: &RunRecord, map: &OccupancyGrid, ego: usize, zones: &NormZones) -> AgentMetrics {
     let info = &record.vessels[ego];
@@ -449,7 +373,7 @@ pub fn agent_metrics(record: &RunRecord, map: &OccupancyGrid, ego: usize, zones:
         violation_free: ev.is_empty(),
         violations: ev,
         control_steps: calls.len(),
-        solve_ms_median: median(&times),
+        solve_ms_median: stats::or_zero(stats::median(&times)),
         solve_ms_max: times.iter().cloned().fold(0.0, f64::max),
         solver_failures: calls.iter().filter(|c| !c.status.is_ok()).count(),
     }

@@ -14,7 +14,8 @@ use mpc_runtime::sqp::{OcpProblem, SqpError, SqpReport, SqpSettings, SqpSolver, 
 use mpc_runtime::HessianMode;
 use thiserror::Error;
 
-use super::reference::{wrap_angle, StageReference};
+use super::reference::StageReference;
+use crate::geometry::wrap_angle;
 use crate::solvers::tracking_nmpc::{self as model, Kernels, Params};
 use crate::vessel::State;
 

@@ -34,6 +34,17 @@
 //!   dy^2/(b_o + r_disc + delta)^2 over the same samples (>= 1: outside the inflated ellipse).
 //!   Wall clearance: min over samples and discs of 3.25 - |y_disc| - r_disc.
 
+#![deny(missing_docs)]
+
+/// The generated `canal_bench_v1` solver (this crate's build script, `models/canal_bench_v1.py`).
+pub mod solvers {
+    include!(concat!(env!("OUT_DIR"), "/solvers.rs"));
+
+    /// Where this crate's build script wrote the generated manifest and C kernels (its
+    /// `OUT_DIR`), for the C exporter.
+    pub const GENERATED_DIR: &str = env!("OUT_DIR");
+}
+
 use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -45,9 +56,9 @@ use mpc_runtime::sqp::{OcpProblem, SqpError, SqpMode, SqpReport, SqpSettings, Sq
 use mpc_runtime::{KernelError, OcpKernels};
 use serde::{Deserialize, Serialize};
 
-use crate::metrics::point_ellipse_signed_distance;
+use canal_planner::geometry::point_ellipse_signed_distance;
 use crate::solvers::canal_bench_v1::{self as cb, Kernels, Params};
-use crate::vessel;
+use canal_planner::vessel;
 
 /// Benchmark name, as on the command line.
 pub const BENCH_NAME: &str = "canal-bench-v1";
@@ -167,7 +178,7 @@ impl BenchOptions {
     }
 
     fn root(&self) -> PathBuf {
-        self.repo_root.clone().unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")))
+        self.repo_root.clone().unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default())
     }
 }
 
@@ -708,18 +719,7 @@ pub struct SolverStats {
     pub statuses: BTreeMap<String, usize>,
 }
 
-/// Median, p90 (nearest rank) and max of `v` (NaN for an empty slice).
-pub fn percentiles(v: &[f64]) -> (f64, f64, f64) {
-    if v.is_empty() {
-        return (f64::NAN, f64::NAN, f64::NAN);
-    }
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    let n = s.len();
-    let median = if n % 2 == 1 { s[n / 2] } else { 0.5 * (s[n / 2 - 1] + s[n / 2]) };
-    let rank = ((0.9 * n as f64).ceil() as usize).clamp(1, n);
-    (median, s[rank - 1], s[n - 1])
-}
+pub use canal_sim::stats::percentiles;
 
 fn solver_stats(times: &[f64], iterations: &[usize], failures: usize, first_objective: f64, statuses: BTreeMap<String, usize>) -> SolverStats {
     let (median_ms, p90_ms, max_ms) = percentiles(times);

@@ -1,6 +1,7 @@
 //! Generated solvers: one module per model file `models/<name>.py`.
 //!
-//! Written by `build.rs` (through the `solver_gen` crate) into `OUT_DIR/solvers.rs`; never
+//! Written by this crate's `build.rs` (through `solver_gen::Builder`, models `ra_mpcc` and
+//! `tracking_nmpc`) into `OUT_DIR/solvers.rs`; never
 //! committed. Each `solvers::<name>` module has the dimension constants `NX, NU, NP, NH,
 //! NH_E, N, TAU`, index modules `state`, `input`, `param`, the model description `INFO`, a
 //! typed `Params` struct and `Kernels`, which implements [`mpc_runtime::OcpKernels`] on the
@@ -9,7 +10,7 @@
 //!
 //! ```ignore
 //! use mpc_runtime::OcpKernels;
-//! use ra_mpcc::solvers::double_integrator::{self as di, Kernels, Params};
+//! use canal_planner::solvers::ra_mpcc::{self as di, Kernels, Params};
 //!
 //! let mut kernels = Kernels::new();
 //! let mut p = [0.0; di::NP];
@@ -20,3 +21,7 @@
 //! ```
 
 include!(concat!(env!("OUT_DIR"), "/solvers.rs"));
+
+/// Where this crate's build script wrote the generated manifests and C kernels (its
+/// `OUT_DIR`), for the C exporter.
+pub const GENERATED_DIR: &str = env!("OUT_DIR");

@@ -22,7 +22,7 @@ mod reference;
 mod tracker;
 
 pub use planner::{BfsPlanner, BfsSettings, Connectivity, PlanOutcome, PlanReport, PlannerError};
-pub use reference::{wrap_angle, LocalReference, StageReference};
+pub use reference::{LocalReference, StageReference};
 pub use tracker::{NmpcTracker, TrackError, TrackerSettings};
 
 use std::time::Instant;
@@ -30,7 +30,7 @@ use std::time::Instant;
 use thiserror::Error;
 
 use crate::path::{PathError, ReferencePath};
-use crate::sim::{ControlOutput, ControlStatus, Controller, FactoryError, ScenarioContext};
+use crate::controller::{ControlOutput, ControlStatus, Controller, ScenarioContext};
 use crate::vessel::State;
 use crate::world::ObservedVessel;
 
@@ -154,13 +154,6 @@ impl BfsNmpc {
             stages: vec![StageReference::default(); NmpcTracker::STAGES],
             tracker,
         })
-    }
-
-    /// Factory for the method registry.
-    pub fn factory(ctx: &ScenarioContext) -> Result<Box<dyn Controller>, FactoryError> {
-        Self::new(ctx)
-            .map(|c| Box::new(c) as Box<dyn Controller>)
-            .map_err(|e| FactoryError { method: METHOD_NAME.into(), message: e.to_string() })
     }
 
     /// The planner (last plan, its path and report).

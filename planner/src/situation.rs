@@ -29,9 +29,9 @@
 //! vessel); and any vessel that the ego sees in its `CrossingFromStarboard` (give-way) region
 //! while that vessel sees the ego in its own `CrossingFromPort` (stand-on) region.
 
+use crate::geometry::wrap_angle;
 use crate::vessel::State;
 use crate::world::{ObservedVessel, VesselKind};
-use core::f64::consts::PI;
 
 /// Half-width of the head-on bearing cone \[deg\].
 pub const HEAD_ON_BEARING_DEG: f64 = 30.0;
@@ -101,16 +101,6 @@ pub struct Situation {
     pub relative_heading: f64,
     /// Distance between the two reference points \[m\].
     pub distance: f64,
-}
-
-/// Wraps an angle to (-pi, pi].
-pub fn wrap_angle(a: f64) -> f64 {
-    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
-    if w <= -PI {
-        w + 2.0 * PI
-    } else {
-        w
-    }
 }
 
 /// Classifies `other` as seen by `observer` (module table).

@@ -23,7 +23,8 @@ use thiserror::Error;
 use crate::metrics::{self, AgentMetrics, NormZones};
 use crate::plot::{self, TrajectoryPlotOptions};
 use crate::scenario::{self, Scenario, ScenarioError};
-use crate::sim::{self, Controller, ControllerFactory, FactoryError, RunRecord, ScenarioContext, SimError};
+use crate::stats;
+use crate::simulator::{self, Controller, ControllerFactory, FactoryError, RunRecord, ScenarioContext, SimError};
 
 /// Evaluation failures that stop the whole evaluation (a single run's failure does not: it
 /// is reported in the run's `error`).
@@ -226,7 +227,7 @@ fn summarize(agents: &[&AgentMetrics], errors: usize) -> MethodSummary {
         min_clearance_quay: agents.iter().map(|a| a.min_clearance_quay).filter(|v| v.is_finite()).reduce(f64::min),
         control_steps: agents.iter().map(|a| a.control_steps).sum(),
         solver_failures: agents.iter().map(|a| a.solver_failures).sum(),
-        solve_ms_median: metrics::median(&agents.iter().map(|a| a.solve_ms_median).collect::<Vec<_>>()),
+        solve_ms_median: stats::or_zero(stats::median(&agents.iter().map(|a| a.solve_ms_median).collect::<Vec<_>>())),
         solve_ms_max: agents.iter().map(|a| a.solve_ms_max).fold(0.0, f64::max),
     }
 }
@@ -286,7 +287,7 @@ fn sanitize(s: &str) -> String {
 /// Run one scenario variation: simulate, compute metrics. Returns the record too.
 pub fn run_one(scenario: &Scenario, method: &str, run_index: usize, seed: u64, registry: &MethodRegistry, zones: &NormZones) -> Result<(RunRecord, Vec<AgentMetrics>), EvalError> {
     let setup = scenario.instantiate(method, run_index, seed)?;
-    let record = sim::simulate(&setup, &|m, ctx| registry.build(m, ctx))?;
+    let record = simulator::simulate(&setup, &|m, ctx| registry.build(m, ctx))?;
     let agents = metrics::run_metrics(&record, &setup.map, zones);
     Ok((record, agents))
 }
@@ -299,7 +300,7 @@ fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), EvalError> {
 /// The default fig. 7 cost: RA-MPCC J_HO + J_RoW (`regulation.rs`, canal-bench-v1 values);
 /// vessels longer than 20 m are priority vessels (J_RoW on).
 fn default_cost(length: f64, width: f64, x: f64, y: f64) -> f64 {
-    let o = crate::situation::ObstacleStageParams {
+    let o = canal_planner::situation::ObstacleStageParams {
         x: 0.0,
         y: 0.0,
         heading: 0.0,
@@ -308,7 +309,7 @@ fn default_cost(length: f64, width: f64, x: f64, y: f64) -> f64 {
         priority: if length > 20.0 { 1.0 } else { 0.0 },
     };
     // The field the RA-MPCC planner actually uses (its regulation parameters, incl. its h).
-    crate::regulation::j_reg(&crate::planner::PlannerSettings::default().regulation, [x, y], &[o], crate::vessel::R_DISC)
+    canal_planner::regulation::j_reg(&canal_planner::mpcc::PlannerSettings::default().regulation, [x, y], &[o], canal_planner::vessel::R_DISC)
 }
 
 /// Run a whole suite (see the module docs).
@@ -526,7 +527,7 @@ pub fn render_report(r: &SuiteReport, scenarios: &[Scenario]) -> String {
         "\n## Timing\n\n{} runs, {:.0} s simulated in total, wall time per run median {:.2} s (max {:.2} s).\n",
         r.runs.len(),
         simt,
-        metrics::median(&wall),
+        stats::or_zero(stats::median(&wall)),
         wall.iter().cloned().fold(0.0, f64::max)
     ));
     if !r.figures.is_empty() {
@@ -536,7 +537,7 @@ pub fn render_report(r: &SuiteReport, scenarios: &[Scenario]) -> String {
         }
     }
     s.push_str(
-        "\n## Definitions\n\nViolation regions: SA-CADRL norm rectangles scaled to the two hulls, see `scenarios/README.md` and `src/metrics.rs`; \
+        "\n## Definitions\n\nViolation regions: SA-CADRL norm rectangles scaled to the two hulls, see `scenarios/README.md` and `sim/src/metrics.rs`; \
          a violation is an entry into a region lasting longer than dt = ",
     );
     s.push_str(&format!("{} s. Run files: `runs/*.json` (format in `scenarios/README.md`).\n", r.zones.min_duration));

@@ -11,11 +11,12 @@ use std::sync::{Arc, Mutex, OnceLock};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::map::OccupancyGrid;
-use crate::sim::{hash_str, ControlledSpec, Disturbances, Motion, SimRng, SimSettings, SimSetup, SimVessel};
+use canal_planner::map::OccupancyGrid;
+use crate::rng::{hash_str, SimRng};
+use crate::simulator::{ControlledSpec, Disturbances, Motion, SimSettings, SimSetup, SimVessel};
 use crate::traffic::{generate_human_like, HumanLikeParams, Interpolation, Track, TrackPoint};
-use crate::vessel::{self, State};
-use crate::world::VesselKind;
+use canal_planner::vessel::{self, State};
+use canal_planner::world::VesselKind;
 
 /// Scenario loading errors.
 #[derive(Debug, Error)]

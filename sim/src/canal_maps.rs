@@ -22,7 +22,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 
 use thiserror::Error;
 
-use crate::map::OccupancyGrid;
+use canal_planner::map::OccupancyGrid;
 
 /// A simple polygon [[x, y], ...] (closed implicitly).
 pub type Polygon = Vec<[f64; 2]>;

@@ -27,7 +27,7 @@ use thiserror::Error;
 use crate::map::OccupancyGrid;
 use crate::path::{PathError, ReferencePath, SegmentCoeffs};
 use crate::regulation::RegulationParams;
-use crate::sim::{ControlOutput, ControlStatus, Controller, ScenarioContext};
+use crate::controller::{ControlOutput, ControlStatus, Controller, ScenarioContext};
 use crate::situation::{assess, Encounter, Kinematics, Priority};
 use crate::solvers::ra_mpcc;
 use crate::static_obstacles::{halfplanes_for_disc, HalfPlane, HalfPlaneError, HalfPlaneSettings};
@@ -367,7 +367,7 @@ impl Planner {
         self.theta = self.path.project([z[0], z[1]], guess, self.settings.projection_window);
         let mut x0 = [0.0; vessel::NX];
         x0.copy_from_slice(z.as_slice());
-        x0[6] = self.theta;
+        x0[ra_mpcc::state::THETA] = self.theta;
         self.problem.set_x0(&x0).map_err(err)?;
 
         // Warm start (shifted previous plan) or a zero-thrust rollout, then make the guess
@@ -379,7 +379,7 @@ impl Planner {
             self.solver.set_initial_guess_rollout(&self.problem, &[0.0; 4]).map_err(err)?;
         }
         let thetas: Vec<f64> = (0..=N)
-            .map(|k| if self.warm { self.solver.x(k)[6] - self.solver.x(0)[6] + self.theta } else { self.solver.x(k)[6] })
+            .map(|k| if self.warm { self.solver.x(k)[ra_mpcc::state::THETA] - self.solver.x(0)[ra_mpcc::state::THETA] + self.theta } else { self.solver.x(k)[ra_mpcc::state::THETA] })
             .collect();
         self.path.stage_segments_into(&thetas, &mut self.segments);
 

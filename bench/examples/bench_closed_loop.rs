@@ -17,8 +17,8 @@ use std::time::Instant;
 
 use mpc_runtime::qp::Regularization;
 use mpc_runtime::sqp::{Globalization, OcpProblem, SqpSettings, SqpSolver, SqpStatus};
-use ra_mpcc::solvers::canal_bench_v1::{self as cb, Kernels, Params};
-use ra_mpcc::vessel;
+use canal_bench::solvers::canal_bench_v1::{self as cb, Kernels, Params};
+use canal_planner::vessel;
 
 const CONTROL_PERIOD: f64 = 0.2;
 

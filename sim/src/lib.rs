@@ -1,0 +1,29 @@
+//! # canal-sim
+//!
+//! The canal simulator and the evaluation of the planners of `canal-planner`:
+//!
+//! * [`simulator`] — the closed loop: every controlled vessel runs its [`Controller`] at the
+//!   planner rate on the Roboat plant (RK4, zero-order hold) with optional seeded
+//!   disturbances; recorded vessels follow their [`traffic`] tracks;
+//! * [`scenario`] — the TOML scenario format and suites, with seeded variation; [`canal_maps`]
+//!   the built-in canal maps and recorded traffic;
+//! * [`metrics`] — regulation violations (SA-CADRL norm zones), collisions, goal, timing;
+//! * [`eval`] — runs methods x scenarios x seeds in parallel and writes `report.md`,
+//!   `metrics.json`, run files and [`plot`] figures; [`methods`] is the registry of the
+//!   compared planners by name;
+//! * [`rng`] and [`stats`] — the one seeded RNG and the one statistics module of the project's
+//!   applications.
+#![deny(missing_docs)]
+
+pub mod canal_maps;
+pub mod eval;
+pub mod methods;
+pub mod metrics;
+pub mod plot;
+pub mod rng;
+pub mod scenario;
+pub mod simulator;
+pub mod stats;
+pub mod traffic;
+
+pub use canal_planner::{ControlOutput, ControlStatus, Controller, ScenarioContext};
