@@ -220,6 +220,7 @@ fn plan_timing_on_the_junction_map() {
             goal_tolerance: 0.5,
             control_period: 0.2,
             thrust_limit: 6.0,
+            compute: Default::default(),
         };
         let controller = BfsNmpc::with_settings(&ctx, BfsNmpcSettings::default()).expect("controller");
         let build_ms = t.elapsed().as_secs_f64() * 1e3;

@@ -29,6 +29,7 @@ fn context(waypoints: Vec<[f64; 2]>, start: State) -> ScenarioContext {
         goal_tolerance: 0.5,
         control_period: CONTROL_PERIOD,
         thrust_limit: vessel::F_MAX,
+        compute: Default::default(),
     }
 }
 

@@ -30,14 +30,56 @@ impl ControlStatus {
     }
 }
 
+/// Where the command of a control period came from. A failed or late solve does not by itself
+/// mean zero thrust: a fail-operational planner keeps executing the remainder of its last
+/// feasible plan (fail operational, not just fail safe).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case", tag = "source")]
+pub enum CommandSource {
+    /// From the plan solved in this period.
+    #[default]
+    Fresh,
+    /// From the remainder of the last feasible plan, solved `age_ticks` periods ago.
+    StalePlan {
+        /// Control periods since that plan was solved (1 = the previous period).
+        age_ticks: usize,
+    },
+    /// Zero thrust: no usable plan (the paper's fallback).
+    ZeroThrust,
+}
+
+impl CommandSource {
+    /// Whether the command is a fallback (not from a plan solved in this period).
+    pub fn is_fallback(self) -> bool {
+        !matches!(self, CommandSource::Fresh)
+    }
+}
+
+/// Deterministic work counts of one plan: what a compute budget inside a simulation is
+/// charged with, whatever the host machine's speed or load.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub struct PlanWork {
+    /// SQP iterations.
+    pub sqp_iterations: usize,
+    /// Interior-point iterations of all QPs of the plan.
+    pub qp_iterations: usize,
+}
+
 /// What a controller returns each control period.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ControlOutput {
     /// Thruster forces f1..f4 [N] to hold for the next period.
     pub command: ThrustCommand,
-    /// Solver outcome.
+    /// Solver outcome of this period's plan.
     pub status: ControlStatus,
-    /// Wall time of the solve [ms].
+    /// Where `command` came from (a fresh plan, the stale remainder of the last feasible
+    /// plan, or zero thrust).
+    #[serde(default)]
+    pub source: CommandSource,
+    /// Work counts of this period's plan.
+    #[serde(default)]
+    pub work: PlanWork,
+    /// Wall time of the solve [ms] (measured; never an input of the simulated world).
     pub solve_ms: f64,
     /// Predicted poses (x, y, psi) per stage; may be empty.
     pub predicted: Vec<[f64; 3]>,
@@ -48,7 +90,36 @@ pub struct ControlOutput {
 impl ControlOutput {
     /// A successful output with no prediction.
     pub fn ok(command: ThrustCommand) -> Self {
-        Self { command, status: ControlStatus::Ok, solve_ms: 0.0, predicted: Vec::new(), slack_used: 0.0 }
+        Self {
+            command,
+            status: ControlStatus::Ok,
+            source: CommandSource::Fresh,
+            work: PlanWork::default(),
+            solve_ms: 0.0,
+            predicted: Vec::new(),
+            slack_used: 0.0,
+        }
+    }
+}
+
+/// The compute a planner may spend per plan, as the host sets it.
+///
+/// Inside a simulation the budget must be deterministic (work counts, never the wall clock),
+/// so that the simulated world does not depend on how busy the host is; `cpu_slowdown`
+/// emulates a planner computer that many times slower than the reference machine by scaling
+/// that deterministic budget down. `wall_clock_limit` adds the real-time limit of a
+/// deployment (and of an evaluation that asks for it, at the price of reproducibility).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ComputeModel {
+    /// Planner computer slowdown relative to the reference machine (1 = reference, >= 1).
+    pub cpu_slowdown: f64,
+    /// Also stop a plan at the planner's wall-clock limit (deployment).
+    pub wall_clock_limit: bool,
+}
+
+impl Default for ComputeModel {
+    fn default() -> Self {
+        Self { cpu_slowdown: 1.0, wall_clock_limit: false }
     }
 }
 
@@ -84,4 +155,6 @@ pub struct ScenarioContext {
     /// Thrust limit actually applied by the plant [N] (min of the vessel's F_MAX and any
     /// saturation disturbance).
     pub thrust_limit: f64,
+    /// The compute budget model the host imposes.
+    pub compute: ComputeModel,
 }

@@ -35,5 +35,5 @@ pub mod static_obstacles;
 pub mod vessel;
 pub mod world;
 
-pub use controller::{ControlOutput, ControlStatus, Controller, ScenarioContext};
+pub use controller::{CommandSource, ComputeModel, ControlOutput, ControlStatus, Controller, PlanWork, ScenarioContext};
 pub use mpcc::{Method, Plan, PlanStatus, Planner, PlannerController, PlannerError, PlannerSettings, Weights};

@@ -27,7 +27,7 @@ use thiserror::Error;
 use crate::map::OccupancyGrid;
 use crate::path::{PathError, ReferencePath, SegmentCoeffs};
 use crate::regulation::RegulationParams;
-use crate::controller::{ControlOutput, ControlStatus, Controller, ScenarioContext};
+use crate::controller::{CommandSource, ControlOutput, ControlStatus, Controller, PlanWork, ScenarioContext};
 use crate::situation::{assess, Encounter, Kinematics, Priority};
 use crate::solvers::ra_mpcc;
 use crate::static_obstacles::{halfplanes_for_disc, HalfPlane, HalfPlaneError, HalfPlaneSettings};
@@ -565,9 +565,12 @@ impl Controller for PlannerController {
             PlanStatus::SolverFailure(m) => ControlStatus::SolverFailure(m.clone()),
             PlanStatus::InvalidState(m) => ControlStatus::InvalidState(m.clone()),
         };
+        let source = if status.is_ok() { CommandSource::Fresh } else { CommandSource::ZeroThrust };
         let out = ControlOutput {
             command: plan.command,
             status,
+            source,
+            work: PlanWork { sqp_iterations: plan.report.iterations, qp_iterations: plan.report.qp_iterations },
             solve_ms: plan.plan_ms,
             predicted: plan.predicted.clone(),
             slack_used: plan.max_slack,

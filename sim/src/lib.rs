@@ -26,4 +26,4 @@ pub mod simulator;
 pub mod stats;
 pub mod traffic;
 
-pub use canal_planner::{ControlOutput, ControlStatus, Controller, ScenarioContext};
+pub use canal_planner::{CommandSource, ComputeModel, ControlOutput, ControlStatus, Controller, PlanWork, ScenarioContext};

@@ -25,7 +25,7 @@ use canal_planner::geometry::wrap_angle;
 use canal_planner::map::OccupancyGrid;
 use canal_planner::vessel::{self, Input, State};
 use canal_planner::world::{ObservedVessel, ThrustCommand, VesselKind};
-pub use canal_planner::{ControlOutput, ControlStatus, Controller, ScenarioContext};
+pub use canal_planner::{CommandSource, ComputeModel, ControlOutput, ControlStatus, Controller, PlanWork, ScenarioContext};
 
 use crate::rng::SimRng;
 use crate::traffic::Track;
@@ -132,11 +132,14 @@ pub struct SimSettings {
     pub control_period: f64,
     /// Plant integration step [s]; must divide the control period.
     pub plant_step: f64,
+    /// The planners' compute budget model (deterministic by default).
+    #[serde(default)]
+    pub compute: ComputeModel,
 }
 
 impl Default for SimSettings {
     fn default() -> Self {
-        Self { control_period: 0.2, plant_step: 0.05 }
+        Self { control_period: 0.2, plant_step: 0.05, compute: ComputeModel::default() }
     }
 }
 
@@ -276,7 +279,13 @@ pub struct ControlRecord {
     pub applied: ThrustCommand,
     /// Solver status.
     pub status: ControlStatus,
-    /// Solve time [ms].
+    /// Where the command came from (fresh plan, stale plan, zero thrust).
+    #[serde(default)]
+    pub source: CommandSource,
+    /// Work counts of the plan.
+    #[serde(default)]
+    pub work: PlanWork,
+    /// Solve time [ms] (wall clock, measured only).
     pub solve_ms: f64,
     /// Slack used.
     pub slack_used: f64,
@@ -405,6 +414,7 @@ pub fn simulate(
                 goal_tolerance: setup.goal_tolerance,
                 control_period: setup.settings.control_period,
                 thrust_limit,
+                compute: setup.settings.compute,
             };
             let controller = factory(&spec.method, &ctx)?;
             let mut rng = base_rng.fork(id as u64 + 1);
@@ -505,6 +515,8 @@ pub fn simulate(
                 command: out.command,
                 applied,
                 status: out.status,
+                source: out.source,
+                work: out.work,
                 solve_ms: out.solve_ms,
                 slack_used: out.slack_used,
             });

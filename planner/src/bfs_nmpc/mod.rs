@@ -30,7 +30,7 @@ use std::time::Instant;
 use thiserror::Error;
 
 use crate::path::{PathError, ReferencePath};
-use crate::controller::{ControlOutput, ControlStatus, Controller, ScenarioContext};
+use crate::controller::{CommandSource, ControlOutput, ControlStatus, Controller, PlanWork, ScenarioContext};
 use crate::vessel::State;
 use crate::world::ObservedVessel;
 
@@ -175,7 +175,15 @@ impl BfsNmpc {
 
     fn fail(&mut self, status: ControlStatus, started: Instant) -> ControlOutput {
         self.tracker.reset();
-        ControlOutput { command: [0.0; 4], status, solve_ms: started.elapsed().as_secs_f64() * 1e3, predicted: Vec::new(), slack_used: 0.0 }
+        ControlOutput {
+            command: [0.0; 4],
+            status,
+            source: CommandSource::ZeroThrust,
+            work: PlanWork::default(),
+            solve_ms: started.elapsed().as_secs_f64() * 1e3,
+            predicted: Vec::new(),
+            slack_used: 0.0,
+        }
     }
 
     /// Goal candidates: the look-ahead point, then the global path back towards the ego every
@@ -239,6 +247,8 @@ impl Controller for BfsNmpc {
                 ControlOutput {
                     command: self.tracker.first_input(),
                     status: ControlStatus::Ok,
+                    source: CommandSource::Fresh,
+                    work: PlanWork::default(),
                     solve_ms: started.elapsed().as_secs_f64() * 1e3,
                     predicted,
                     slack_used: 0.0,
