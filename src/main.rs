@@ -52,6 +52,14 @@ enum Command {
         /// Do not draw figures.
         #[arg(long)]
         no_plots: bool,
+        /// Emulate a planner computer this many times slower than the reference machine (the
+        /// deterministic per-plan budget is divided by it).
+        #[arg(long, default_value_t = 1.0)]
+        cpu_slowdown: f64,
+        /// Also stop each plan at the planner's wall-clock limit, as on a boat (the results then
+        /// depend on the host's speed and load).
+        #[arg(long)]
+        wall_clock_limit: bool,
     },
     /// Run one scenario once and print a summary.
     Run {
@@ -72,6 +80,12 @@ enum Command {
         /// Index of the seeded variation.
         #[arg(long, default_value_t = 0)]
         run_index: usize,
+        /// Planner computer slowdown (see `evaluate --cpu-slowdown`).
+        #[arg(long, default_value_t = 1.0)]
+        cpu_slowdown: f64,
+        /// Also stop each plan at the planner's wall-clock limit.
+        #[arg(long)]
+        wall_clock_limit: bool,
     },
     /// Time the solvers on the fixed `canal-bench-v1` closed loop: our converged SQP, our RTI,
     /// and CasADi + IPOPT replaying the same sequence.
@@ -118,7 +132,7 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
     match cli.command {
-        Command::Evaluate { suite, multi_suite, no_multi, runs, methods: method_names, out, seed, threads, no_plots } => {
+        Command::Evaluate { suite, multi_suite, no_multi, runs, methods: method_names, out, seed, threads, no_plots, cpu_slowdown, wall_clock_limit } => {
             let registry = methods::registry();
             let started = std::time::Instant::now();
             let opts = EvalOptions {
@@ -129,6 +143,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 seed,
                 plots: !no_plots,
                 threads,
+                compute: compute_model(cpu_slowdown, wall_clock_limit)?,
                 ..EvalOptions::default()
             };
             let report = eval::run_suite(&opts, &registry)?;
@@ -145,9 +160,10 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             }
             println!("wrote {} (wall time {:.0} s)", out.join("report.md").display(), started.elapsed().as_secs_f64());
         }
-        Command::Run { scenario, method, plot, run_file, seed, run_index } => {
+        Command::Run { scenario, method, plot, run_file, seed, run_index, cpu_slowdown, wall_clock_limit } => {
             let registry = methods::registry();
-            let summary = eval::run_single(&scenario, method.as_deref(), &registry, seed, run_index, plot.as_deref(), run_file.as_deref())?;
+            let compute = compute_model(cpu_slowdown, wall_clock_limit)?;
+            let summary = eval::run_single(&scenario, method.as_deref(), &registry, seed, run_index, plot.as_deref(), run_file.as_deref(), compute)?;
             println!("{summary}");
         }
         Command::Bench { name, json, steps, no_ipopt } => {
@@ -193,6 +209,13 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
 }
 
 /// Table I of the paper from a suite report.
+fn compute_model(cpu_slowdown: f64, wall_clock_limit: bool) -> Result<canal_sim::ComputeModel, String> {
+    if !(cpu_slowdown.is_finite() && cpu_slowdown >= 1.0) {
+        return Err(format!("--cpu-slowdown must be a finite number >= 1 (got {cpu_slowdown})"));
+    }
+    Ok(canal_sim::ComputeModel { cpu_slowdown, wall_clock_limit })
+}
+
 fn table_one(r: &eval::SuiteReport) -> String {
     let mut s = format!("{:<10} {:>8} {:>12} {:>12} {:>10} {:>10} {:>12}\n", "method", "runs", "% RH viol.", "% collision", "% goal", "failures", "solve ms med");
     for (name, m) in &r.methods {

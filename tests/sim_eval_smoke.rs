@@ -106,7 +106,7 @@ fn unknown_methods_are_clear_errors() {
     let e = run_suite(&opts, &registry()).unwrap_err();
     assert!(matches!(&e, EvalError::UnknownMethod { method, available } if method == "ra-mpcc" && available == &vec!["pd".to_string()]));
     assert_eq!(e.to_string(), "unknown method `ra-mpcc` (registered: pd)");
-    let e = run_single(&tmp.path().join("a.toml"), Some("lmpcc"), &registry(), 1, 0, None, None).unwrap_err();
+    let e = run_single(&tmp.path().join("a.toml"), Some("lmpcc"), &registry(), 1, 0, None, None, Default::default()).unwrap_err();
     assert!(e.to_string().contains("unknown method `lmpcc`"));
 }
 
@@ -117,7 +117,7 @@ fn single_run_with_plot() {
     std::fs::write(&f, HEAD_ON).unwrap();
     let png = tmp.path().join("run.png");
     let json = tmp.path().join("run.json");
-    let s = run_single(&f, Some("pd"), &registry(), 1, 0, Some(&png), Some(&json)).unwrap();
+    let s = run_single(&f, Some("pd"), &registry(), 1, 0, Some(&png), Some(&json), Default::default()).unwrap();
     assert_eq!(s.agents.len(), 1);
     assert!(s.to_string().starts_with("smoke_head_on with pd:"), "{s}");
     assert!(image::open(&png).is_ok());

@@ -24,7 +24,7 @@ use crate::metrics::{self, AgentMetrics, NormZones};
 use crate::plot::{self, TrajectoryPlotOptions};
 use crate::scenario::{self, Scenario, ScenarioError};
 use crate::stats;
-use crate::simulator::{self, Controller, ControllerFactory, FactoryError, RunRecord, ScenarioContext, SimError};
+use crate::simulator::{self, ComputeModel, Controller, ControllerFactory, FactoryError, RunRecord, ScenarioContext, SimError};
 
 /// Evaluation failures that stop the whole evaluation (a single run's failure does not: it
 /// is reported in the run's `error`).
@@ -126,6 +126,8 @@ pub struct EvalOptions {
     pub threads: Option<usize>,
     /// Violation regions.
     pub zones: NormZones,
+    /// The planners' compute budget model (deterministic by default; see [`ComputeModel`]).
+    pub compute: ComputeModel,
     /// Regulation cost for the fig. 7 figure (None: the RA-MPCC planner's J_HO + J_RoW
     /// of `regulation.rs` with `PlannerSettings::default().regulation`, priority for the 22 m cruise, not for the 6.5 m motorboat).
     pub cost_field: Option<Arc<CostFieldFn>>,
@@ -143,6 +145,7 @@ impl Default for EvalOptions {
             progress: true,
             threads: None,
             zones: NormZones::default(),
+            compute: ComputeModel::default(),
             cost_field: None,
         }
     }
@@ -285,8 +288,17 @@ fn sanitize(s: &str) -> String {
 }
 
 /// Run one scenario variation: simulate, compute metrics. Returns the record too.
-pub fn run_one(scenario: &Scenario, method: &str, run_index: usize, seed: u64, registry: &MethodRegistry, zones: &NormZones) -> Result<(RunRecord, Vec<AgentMetrics>), EvalError> {
-    let setup = scenario.instantiate(method, run_index, seed)?;
+pub fn run_one(
+    scenario: &Scenario,
+    method: &str,
+    run_index: usize,
+    seed: u64,
+    registry: &MethodRegistry,
+    zones: &NormZones,
+    compute: ComputeModel,
+) -> Result<(RunRecord, Vec<AgentMetrics>), EvalError> {
+    let mut setup = scenario.instantiate(method, run_index, seed)?;
+    setup.settings.compute = compute;
     let record = simulator::simulate(&setup, &|m, ctx| registry.build(m, ctx))?;
     let agents = metrics::run_metrics(&record, &setup.map, zones);
     Ok((record, agents))
@@ -354,7 +366,7 @@ pub fn run_suite(opts: &EvalOptions, registry: &MethodRegistry) -> Result<SuiteR
             wall_s: 0.0,
             agents: Vec::new(),
         };
-        match run_one(s, method, *r, opts.seed, registry, &opts.zones) {
+        match run_one(s, method, *r, opts.seed, registry, &opts.zones, opts.compute) {
             Ok((record, agents)) => {
                 let name = format!("{}__{}__{:02}.json", sanitize(s.name()), sanitize(method), r);
                 let path = runs_dir.join(&name);
@@ -596,6 +608,7 @@ pub fn run_single(
     run_index: usize,
     plot_path: Option<&Path>,
     run_file: Option<&Path>,
+    compute: ComputeModel,
 ) -> Result<RunSummary, EvalError> {
     let s = Scenario::load(scenario_path)?;
     let method = match method.map(str::to_string).or_else(|| s.spec.ego.method.clone()) {
@@ -606,7 +619,7 @@ pub fn run_single(
         registry.get(&m)?;
     }
     let start = Instant::now();
-    let (record, agents) = run_one(&s, &method, run_index, seed, registry, &NormZones::default())?;
+    let (record, agents) = run_one(&s, &method, run_index, seed, registry, &NormZones::default(), compute)?;
     let wall_s = start.elapsed().as_secs_f64();
     if let Some(p) = run_file {
         write_json(p, &record)?;
