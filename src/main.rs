@@ -40,9 +40,13 @@ enum Command {
         /// Methods, comma separated.
         #[arg(long, value_delimiter = ',', default_value = "ra-mpcc,lmpcc,bfs-nmpc")]
         methods: Vec<String>,
-        /// Output directory.
+        /// Output directory: must not exist or be empty (see --force). The results appear there
+        /// complete or not at all; an interrupted evaluation leaves `.<name>.incomplete-<pid>/`.
         #[arg(long, default_value = "results")]
         out: PathBuf,
+        /// Replace the contents of an existing results folder.
+        #[arg(long)]
+        force: bool,
         /// Base seed of the variations.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -52,10 +56,11 @@ enum Command {
         /// Do not draw figures.
         #[arg(long)]
         no_plots: bool,
-        /// Emulate a planner computer this many times slower than the reference machine (the
-        /// deterministic per-plan budget is divided by it).
-        #[arg(long, default_value_t = 1.0)]
-        cpu_slowdown: f64,
+        /// Emulate planner computers this many times slower than the reference machine (the
+        /// deterministic per-plan budget is divided by K), comma separated: `1,4` evaluates
+        /// everything at K = 1 and at K = 4 and reports both.
+        #[arg(long, value_delimiter = ',', default_value = "1")]
+        cpu_slowdown: Vec<f64>,
         /// Also stop each plan at the planner's wall-clock limit, as on a boat (the results then
         /// depend on the host's speed and load).
         #[arg(long)]
@@ -132,7 +137,7 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
     match cli.command {
-        Command::Evaluate { suite, multi_suite, no_multi, runs, methods: method_names, out, seed, threads, no_plots, cpu_slowdown, wall_clock_limit } => {
+        Command::Evaluate { suite, multi_suite, no_multi, runs, methods: method_names, out, force, seed, threads, no_plots, cpu_slowdown, wall_clock_limit } => {
             let registry = methods::registry();
             let started = std::time::Instant::now();
             let opts = EvalOptions {
@@ -140,31 +145,42 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 runs,
                 methods: method_names,
                 out_dir: out.clone(),
+                force,
                 seed,
                 plots: !no_plots,
                 threads,
-                compute: compute_model(cpu_slowdown, wall_clock_limit)?,
+                compute: canal_sim::ComputeModel { cpu_slowdown: 1.0, wall_clock_limit },
+                cpu_slowdowns: cpu_slowdown,
                 ..EvalOptions::default()
             };
-            let report = eval::run_suite(&opts, &registry)?;
-            println!("{}", table_one(&report));
+            opts.validate()?;
+            // Both suites go into one staging folder that becomes `out` only when both are done.
+            let dir = eval::ResultsDir::prepare(&out, force)?;
+            let report = eval::run_suite_into(&opts, &registry, dir.path())?;
+            print!("{}", table_one(&report));
+            let mut failures = report.failed_runs() + report.scenario_errors.len();
             if !no_multi {
-                let multi = EvalOptions {
-                    suite_dir: multi_suite,
-                    methods: vec!["ra-mpcc".into()],
-                    out_dir: out.join("multi"),
-                    ..opts.clone()
-                };
-                let report = eval::run_suite(&multi, &registry)?;
+                let multi = EvalOptions { suite_dir: multi_suite, methods: vec!["ra-mpcc".into()], ..opts.clone() };
+                let multi_dir = dir.path().join("multi");
+                std::fs::create_dir_all(&multi_dir).map_err(|e| format!("{}: {e}", multi_dir.display()))?;
+                let report = eval::run_suite_into(&multi, &registry, &multi_dir)?;
                 println!("multi-vessel suite (every vessel runs RA-MPCC):\n{}", table_one(&report));
+                failures += report.failed_runs() + report.scenario_errors.len();
             }
+            let out = dir.commit()?;
             println!("wrote {} (wall time {:.0} s)", out.join("report.md").display(), started.elapsed().as_secs_f64());
+            if failures > 0 {
+                return Err(format!("{failures} run(s) or scenario file(s) failed; they are listed under \"Runs that failed\" in the report").into());
+            }
         }
         Command::Run { scenario, method, plot, run_file, seed, run_index, cpu_slowdown, wall_clock_limit } => {
             let registry = methods::registry();
             let compute = compute_model(cpu_slowdown, wall_clock_limit)?;
             let summary = eval::run_single(&scenario, method.as_deref(), &registry, seed, run_index, plot.as_deref(), run_file.as_deref(), compute)?;
             println!("{summary}");
+            if let Some(d) = &summary.diverged {
+                return Err(format!("the run failed: {d}").into());
+            }
         }
         Command::Bench { name, json, steps, no_ipopt } => {
             if name != "canal-bench-v1" && name != "canal_bench_v1" {
@@ -208,7 +224,6 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// Table I of the paper from a suite report.
 fn compute_model(cpu_slowdown: f64, wall_clock_limit: bool) -> Result<canal_sim::ComputeModel, String> {
     if !(cpu_slowdown.is_finite() && cpu_slowdown >= 1.0) {
         return Err(format!("--cpu-slowdown must be a finite number >= 1 (got {cpu_slowdown})"));
@@ -216,13 +231,28 @@ fn compute_model(cpu_slowdown: f64, wall_clock_limit: bool) -> Result<canal_sim:
     Ok(canal_sim::ComputeModel { cpu_slowdown, wall_clock_limit })
 }
 
+/// Table I of the paper and the reliability headline, per K, from a suite report.
 fn table_one(r: &eval::SuiteReport) -> String {
-    let mut s = format!("{:<10} {:>8} {:>12} {:>12} {:>10} {:>10} {:>12}\n", "method", "runs", "% RH viol.", "% collision", "% goal", "failures", "solve ms med");
-    for (name, m) in &r.methods {
-        s.push_str(&format!(
-            "{:<10} {:>8} {:>12.2} {:>12.2} {:>10.1} {:>10} {:>12.2}\n",
-            name, m.runs, m.rh_violation_pct, m.collision_pct, m.goal_reached_pct, m.solver_failures, m.solve_ms_median
-        ));
+    let mut s = String::new();
+    for k in &r.cpu_slowdowns {
+        let Some(at) = r.by_slowdown.get(&eval::slowdown_key(*k)) else { continue };
+        s.push_str(&format!("K = {k}\n{:<10} {:>6} {:>11} {:>12} {:>7} {:>9} {:>9} {:>7} {:>7} {:>11}\n", "method", "runs", "% RH viol.", "% collision", "% goal", "failures", "fallback", "stuck", "failed", "plan ms p99"));
+        for (name, m) in &at.methods {
+            let n = |key: &str| m.number(key).unwrap_or(f64::NAN);
+            s.push_str(&format!(
+                "{:<10} {:>6} {:>11.2} {:>12.2} {:>7.1} {:>9} {:>9} {:>7} {:>7} {:>11.1}\n",
+                name,
+                m.runs,
+                n("rh_violation_pct"),
+                n("collision_pct"),
+                n("goal_reached_pct"),
+                n("solver_failures"),
+                n("fallback_ticks"),
+                n("stuck_runs"),
+                m.failed_runs,
+                n("plan_ms_p99")
+            ));
+        }
     }
     s
 }

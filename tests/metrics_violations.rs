@@ -46,6 +46,7 @@ fn record(n: usize, other: impl Fn(f64) -> Option<[f64; 5]>, other_size: (f64, f
         samples,
         controls: vec![ControlRecord { t: 0.0, vessel: 0, command: [0.0; 4], applied: [0.0; 4], status: ControlStatus::Ok, source: Default::default(), work: Default::default(), solve_ms: 1.0, slack_used: 0.0 }],
         goals: vec![GoalOutcome { vessel: 0, reached_at: None, diverged: false }],
+        divergence: None,
     }
 }
 
@@ -138,14 +139,14 @@ fn per_run_percentage_and_violation_free_runs() {
         })
     }, (6.5, 2.3));
     let m = agent_metrics(&rec, &map, 0, &zones);
-    assert_eq!((m.rh_violations, m.lh_violations), (1, 3));
-    assert!((m.rh_violation_pct - 25.0).abs() < 1e-12);
-    assert!(!m.violation_free);
+    assert_eq!((m.count("rh_violations"), m.count("lh_violations")), (1, 3));
+    assert!((m.number("rh_violation_pct").unwrap() - 25.0).abs() < 1e-12);
+    assert!(!m.flag("violation_free"));
     // No violation: 0 % and flagged.
     let rec = record(200, |_| Some(far), (6.5, 2.3));
     let m = agent_metrics(&rec, &map, 0, &zones);
-    assert_eq!((m.rh_violations, m.lh_violations, m.rh_violation_pct, m.violation_free), (0, 0, 0.0, true));
+    assert_eq!((m.count("rh_violations"), m.count("lh_violations"), m.number("rh_violation_pct"), m.flag("violation_free")), (0, 0, Some(0.0), true));
     // An absent vessel never violates.
     let rec = record(200, |_| None, (6.5, 2.3));
-    assert!(agent_metrics(&rec, &map, 0, &zones).violation_free);
+    assert!(agent_metrics(&rec, &map, 0, &zones).flag("violation_free"));
 }

@@ -65,8 +65,9 @@ fn pd_controller_reaches_the_goal_without_touching_the_quay() {
     // 5 Hz control.
     assert!((rec.controls[1].t - rec.controls[0].t - 0.2).abs() < 1e-12);
     let m = run_metrics(&rec, &s.map, &NormZones::default());
-    assert!(m[0].reached_goal && !m[0].collision);
-    assert!(m[0].min_clearance_quay > 2.0, "{}", m[0].min_clearance_quay);
+    assert!(m[0].flag("reached_goal") && !m[0].flag("collision"));
+    let quay = m[0].number("min_clearance_quay").unwrap();
+    assert!(quay > 2.0, "{quay}");
 }
 
 #[test]
@@ -170,8 +171,9 @@ fn controlled_vessels_see_each_other_as_roboats_and_collisions_are_detected() {
     }
     let m = run_metrics(&rec, &s.map, &NormZones::default());
     assert_eq!(m.len(), 2);
-    assert!(m[0].vessel_collision && m[1].vessel_collision);
-    assert!(m[0].first_collision_t.unwrap() > 10.0 && m[0].first_collision_t.unwrap() < 20.0);
+    assert!(m[0].flag("vessel_collision") && m[1].flag("vessel_collision"));
+    let first = m[0].number("first_collision_t").unwrap();
+    assert!(first > 10.0 && first < 20.0, "{first}");
 }
 
 #[test]

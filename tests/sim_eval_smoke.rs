@@ -77,14 +77,35 @@ fn smoke_evaluation_writes_report_json_runs_and_figures() {
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
     assert_eq!(json["suite"], "suite");
     assert_eq!(json["runs_per_scenario"], 2);
-    for k in ["rh_violation_pct", "collision_pct", "runs", "goal_reached_pct", "solver_failures", "solve_ms_median", "solve_ms_max"] {
+    // Today's keys (scripts read them), per method and per agent.
+    for k in [
+        "rh_violation_pct", "collision_pct", "runs", "errors", "goal_reached_pct", "solver_failures", "solve_ms_median", "solve_ms_max",
+        "vessel_collision_pct", "quay_collision_pct", "violation_free_pct", "rh_violations", "lh_violations", "mean_time_to_goal",
+        "min_clearance_vessels", "mean_min_clearance_vessels", "min_clearance_quay", "control_steps",
+    ] {
         assert!(json["methods"]["pd"].get(k).is_some(), "metrics.json lacks methods.pd.{k}");
     }
-    // Run files parse back into records and recompute to the same metrics.
+    for k in [
+        "vessel", "method", "reached_goal", "time_to_goal", "collision", "vessel_collision", "quay_collision", "first_collision_t",
+        "min_clearance_vessels", "min_clearance_quay", "violations", "rh_violations", "lh_violations", "rh_violation_pct",
+        "violation_free", "control_steps", "solve_ms_median", "solve_ms_max", "solver_failures",
+    ] {
+        assert!(json["runs"][0]["agents"][0].get(k).is_some(), "metrics.json lacks runs[].agents[].{k}");
+    }
+    // The summary values are what the per-agent entries say.
+    let agents: Vec<_> = report.runs.iter().flat_map(|r| r.agents.iter()).collect();
+    let goal = 100.0 * agents.iter().filter(|a| a.flag("reached_goal")).count() as f64 / agents.len() as f64;
+    assert_eq!(report.methods["pd"].number("goal_reached_pct"), Some(goal));
+    let steps: u64 = agents.iter().map(|a| a.count("control_steps")).sum();
+    assert_eq!(json["methods"]["pd"]["control_steps"].as_u64(), Some(steps));
+    // Run files (and their timing files) parse back into records and recompute to the same metrics.
     for r in &report.runs {
         let path = out.join(r.file.as_ref().unwrap());
-        let rec: RunRecord = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let raw: RunRecord = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        assert!(raw.controls.iter().all(|c| c.solve_ms == 0.0), "the run file holds no wall time");
+        let rec = canal_sim::eval::load_run(&path).unwrap();
         assert_eq!(rec.scenario, r.scenario);
+        assert!(rec.controls.iter().all(|c| c.solve_ms == 0.01), "solve times come back from timing/");
         let map = canal_sim::scenario::load_map_cached(&rec.map).unwrap();
         assert_eq!(canal_sim::metrics::run_metrics(&rec, &map, &report.zones), r.agents);
     }

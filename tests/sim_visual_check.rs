@@ -23,6 +23,7 @@ fn render_suites_with_the_pd_controller() {
             methods: vec!["pd".into()],
             out_dir: root.join("target/sim-visual").join(suite),
             progress: false,
+            force: true,
             ..Default::default()
         };
         let t = std::time::Instant::now();

@@ -7,7 +7,9 @@
 //!   disturbances; recorded vessels follow their [`traffic`] tracks;
 //! * [`scenario`] — the TOML scenario format and suites, with seeded variation; [`canal_maps`]
 //!   the built-in canal maps and recorded traffic;
-//! * [`metrics`] — regulation violations (SA-CADRL norm zones), collisions, goal, timing;
+//! * [`metrics`] — one [`metrics::Metric`] type per metric: regulation violations (SA-CADRL
+//!   norm zones), collisions, goal, fallbacks, stuck runs, timing; [`progress`] the one
+//!   definition of progress along a path (goal reached, stuck);
 //! * [`eval`] — runs methods x scenarios x seeds in parallel and writes `report.md`,
 //!   `metrics.json`, run files and [`plot`] figures; [`methods`] is the registry of the
 //!   compared planners by name;
@@ -20,6 +22,7 @@ pub mod eval;
 pub mod methods;
 pub mod metrics;
 pub mod plot;
+pub mod progress;
 pub mod rng;
 pub mod scenario;
 pub mod simulator;

@@ -27,6 +27,7 @@ use canal_planner::vessel::{self, Input, State};
 use canal_planner::world::{ObservedVessel, ThrustCommand, VesselKind};
 pub use canal_planner::{CommandSource, ComputeModel, ControlOutput, ControlStatus, Controller, PlanWork, ScenarioContext};
 
+use crate::progress::PathProgress;
 use crate::rng::SimRng;
 use crate::traffic::Track;
 
@@ -285,7 +286,10 @@ pub struct ControlRecord {
     /// Work counts of the plan.
     #[serde(default)]
     pub work: PlanWork,
-    /// Solve time [ms] (wall clock, measured only).
+    /// Solve time [ms] (wall clock, measured only). Not written to the run file, which is
+    /// deterministic: the evaluation writes the times of a run to its timing file
+    /// (`timing/<run>.json`, see `eval::RunTiming`).
+    #[serde(skip_serializing, default)]
     pub solve_ms: f64,
     /// Slack used.
     pub slack_used: f64,
@@ -331,6 +335,54 @@ pub struct RunRecord {
     pub controls: Vec<ControlRecord>,
     /// Goal outcome per controlled vessel.
     pub goals: Vec<GoalOutcome>,
+    /// Why the run was stopped early because a state blew up (None: it was not).
+    #[serde(default)]
+    pub divergence: Option<Divergence>,
+}
+
+/// A controlled vessel's state became non-finite or left the physical range: the simulation
+/// stops there and the run counts as failed, never as a normal (collision-free) run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Divergence {
+    /// Vessel id.
+    pub vessel: usize,
+    /// Simulated time of the first bad state [s].
+    pub t: f64,
+    /// What was wrong.
+    pub reason: String,
+}
+
+impl std::fmt::Display for Divergence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "simulation diverged: vessel {} at t = {:.2} s: {}", self.vessel, self.t, self.reason)
+    }
+}
+
+/// Largest plausible speed of any vessel in a canal simulation [m/s]; a faster state has
+/// diverged (the Roboat's top speed is about 1.5 m/s).
+pub const DIVERGED_SPEED: f64 = 50.0;
+/// Largest plausible yaw rate [rad/s].
+pub const DIVERGED_YAW_RATE: f64 = 50.0;
+/// Largest plausible distance from the map origin [m].
+pub const DIVERGED_DISTANCE: f64 = 1.0e6;
+
+/// Why a state is not a physical one (non-finite or beyond the `DIVERGED_*` limits), if it is not.
+pub fn divergence_reason(z: &State) -> Option<String> {
+    const NAMES: [&str; 7] = ["x", "y", "psi", "u", "v", "r", "theta"];
+    if let Some(i) = z.iter().position(|x| !x.is_finite()) {
+        return Some(format!("state component {} is {}", NAMES.get(i).unwrap_or(&"?"), z[i]));
+    }
+    let speed = z[3].hypot(z[4]);
+    if speed > DIVERGED_SPEED {
+        return Some(format!("speed {speed:.3e} m/s exceeds {DIVERGED_SPEED} m/s"));
+    }
+    if z[5].abs() > DIVERGED_YAW_RATE {
+        return Some(format!("yaw rate {:.3e} rad/s exceeds {DIVERGED_YAW_RATE} rad/s", z[5]));
+    }
+    if z[0].hypot(z[1]) > DIVERGED_DISTANCE {
+        return Some(format!("position ({:.3e}, {:.3e}) is more than {DIVERGED_DISTANCE:.0e} m from the origin", z[0], z[1]));
+    }
+    None
 }
 
 impl RunRecord {
@@ -350,7 +402,7 @@ struct ControlledRuntime {
     id: usize,
     controller: Box<dyn Controller>,
     state: State,
-    goal: [f64; 2],
+    progress: PathProgress,
     command: Input,
     reached_at: Option<f64>,
     diverged: bool,
@@ -367,9 +419,11 @@ impl ControlledRuntime {
 /// Run one simulation. `factory(method, ctx)` builds the controller of every controlled vessel.
 ///
 /// Stops at `duration` or when every controlled vessel has reached its goal; a vessel that
-/// reaches its goal (within `goal_tolerance` of its last waypoint) leaves the scene, as does a
-/// recorded vessel outside its track's time span. A controller output with non-finite forces
-/// is replaced by zero thrust (and recorded as applied).
+/// reaches its goal (its path followed to the end, see [`crate::progress`]) leaves the scene,
+/// as does a recorded vessel outside its track's time span. A controller output with
+/// non-finite forces is replaced by zero thrust (and recorded as applied). A state that blows
+/// up ([`divergence_reason`]) stops the run at once: the record ends there with
+/// [`RunRecord::divergence`] set (and the vessel's [`GoalOutcome::diverged`]).
 pub fn simulate(
     setup: &SimSetup,
     factory: &dyn Fn(&str, &ScenarioContext) -> Result<Box<dyn Controller>, SimError>,
@@ -416,6 +470,7 @@ pub fn simulate(
                 thrust_limit,
                 compute: setup.settings.compute,
             };
+            let progress = PathProgress::new(&spec.waypoints).map_err(|e| SimError::InvalidSetup(format!("vessel {id} ({}): path: {e}", v.name)))?;
             let controller = factory(&spec.method, &ctx)?;
             let mut rng = base_rng.fork(id as u64 + 1);
             let wind = match &setup.disturbances.wind {
@@ -426,7 +481,7 @@ pub fn simulate(
                 id,
                 controller,
                 state: spec.start,
-                goal: spec.waypoints[spec.waypoints.len() - 1],
+                progress,
                 command: Input::zeros(),
                 reached_at: None,
                 diverged: false,
@@ -441,8 +496,16 @@ pub fn simulate(
     }
     let h = setup.settings.plant_step;
     let n_control = (setup.duration / setup.settings.control_period).ceil() as usize;
-    let mut samples = Vec::with_capacity(n_control * substeps + 1);
-    let mut controls = Vec::with_capacity(n_control * controlled.len());
+    // Reserve for a typical run only: a huge duration must not turn into a huge allocation
+    // up front (the vectors grow as the run goes).
+    const RESERVE_CONTROL_PERIODS: usize = 3000;
+    let reserve = n_control.min(RESERVE_CONTROL_PERIODS);
+    let mut samples = Vec::with_capacity(reserve * substeps + 1);
+    let mut controls = Vec::with_capacity(reserve * controlled.len());
+    let mut divergence: Option<Divergence> = None;
+    for c in controlled.iter_mut() {
+        c.progress.update([c.state[0], c.state[1]]);
+    }
 
     // Current poses of everyone (for observations and samples).
     let snapshot = |t: f64, controlled: &[ControlledRuntime]| -> Vec<PoseSample> {
@@ -537,14 +600,16 @@ pub fn simulate(
                 let (s, co) = c.state[2].sin_cos();
                 let body = [co * c.wind[0] + s * c.wind[1], -s * c.wind[0] + co * c.wind[1], 0.0];
                 let next = vessel::rk4_step_with(&c.state, &c.command, h, body, setup.disturbances.current);
-                if next.iter().all(|x| x.is_finite()) {
-                    c.state = next;
-                    c.state[2] = wrap_angle(c.state[2]);
-                } else {
+                if let Some(reason) = divergence_reason(&next) {
                     c.diverged = true;
+                    divergence.get_or_insert(Divergence { vessel: c.id, t: tj, reason });
+                    continue;
                 }
-                let d = (c.state[0] - c.goal[0]).hypot(c.state[1] - c.goal[1]);
-                if c.active() && d <= setup.goal_tolerance {
+                c.state = next;
+                c.state[2] = wrap_angle(c.state[2]);
+                let p = [c.state[0], c.state[1]];
+                let theta = c.progress.update(p);
+                if c.progress.at_goal(theta, p, setup.goal_tolerance) {
                     c.reached_at = Some(tj);
                 }
             }
@@ -556,8 +621,11 @@ pub fn simulate(
                     last.vessels[c.id] = Some([c.state[0], c.state[1], c.state[2], vx, vy]);
                 }
             }
+            if divergence.is_some() {
+                break;
+            }
         }
-        if controlled.iter().all(|c| !c.active()) {
+        if divergence.is_some() || controlled.iter().all(|c| !c.active()) {
             break;
         }
     }
@@ -578,5 +646,6 @@ pub fn simulate(
         samples,
         controls,
         goals: controlled.iter().map(|c| GoalOutcome { vessel: c.id, reached_at: c.reached_at, diverged: c.diverged }).collect(),
+        divergence,
     })
 }

@@ -1,6 +1,11 @@
 //! Run metrics: collisions, regulation violations (paper section IV-B, fig. 9, Table I),
-//! goal reaching, clearances and solver statistics, all computed from a [`RunRecord`] so that
-//! anyone can recompute them from the run files.
+//! goal reaching, clearances, solver statistics and reliability (fallbacks, stuck runs), all
+//! computed from a [`RunRecord`] so that anyone can recompute them from the run files.
+//!
+//! Every metric is one [`Metric`] type (per-agent value, aggregation over agents, JSON keys,
+//! report column): [`standard`] has the paper's, [`reliability`] the planner-reliability ones,
+//! and [`standard_metrics`] is the set the evaluation writes to `metrics.json` and `report.md`.
+//! This module holds the geometry they share: violation regions and footprint clearances.
 //!
 //! # Collision
 //! The Roboat footprint is three discs of radius r_disc = 0.2704 m at body x = -0.3, 0, 0.3
@@ -56,7 +61,13 @@ use canal_planner::vessel;
 use canal_planner::world::ObservedVessel;
 
 use crate::simulator::{RunRecord, VesselInfo};
-use crate::stats;
+
+mod metric;
+pub mod reliability;
+pub mod standard;
+
+pub use metric::{agg, is_timing_key, strip_timing, AgentMetrics, AgentRun, CellFormat, Column, Contacts, Metric, MetricError, MetricSet, Table};
+pub use standard::{standard_metrics, try_standard_metrics};
 
 /// A rectangle in scaled ego-frame units.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -278,108 +289,12 @@ pub fn map_distance(map: &OccupancyGrid, x: f64, y: f64) -> f64 {
     }
 }
 
-/// Metrics of one controlled vessel in one run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct AgentMetrics {
-    /// Vessel id.
-    pub vessel: usize,
-    /// Its method.
-    pub method: String,
-    /// Reached the goal.
-    pub reached_goal: bool,
-    /// Time to goal [s].
-    pub time_to_goal: Option<f64>,
-    /// Any collision (vessel or quay).
-    pub collision: bool,
-    /// Collided with another vessel.
-    pub vessel_collision: bool,
-    /// Collided with the quay / a moored boat.
-    pub quay_collision: bool,
-    /// First collision time [s].
-    pub first_collision_t: Option<f64>,
-    /// Minimum footprint-to-ellipse clearance per other vessel: (id, name, metres).
-    pub min_clearance_vessels: Vec<(usize, String, f64)>,
-    /// Minimum footprint clearance to the quay [m].
-    pub min_clearance_quay: f64,
-    /// Counted violations.
-    pub violations: Vec<ViolationEvent>,
-    /// Right-handed violations.
-    pub rh_violations: usize,
-    /// Left-handed violations.
-    pub lh_violations: usize,
-    /// 100 rh / (rh + lh), 0 when there are none.
-    pub rh_violation_pct: f64,
-    /// No violation at all.
-    pub violation_free: bool,
-    /// Controller calls.
-    pub control_steps: usize,
-    /// Median solve time [ms].
-    pub solve_ms_median: f64,
-    /// Max solve time [ms].
-    pub solve_ms_max: f64,
-    /// Calls whose status was not Ok.
-    pub solver_failures: usize,
-}
-
-/// Metrics of controlled vessel `ego` of a record.
+/// Metrics of controlled vessel `ego` of a record: the [`standard_metrics`].
 pub fn agent_metrics(record: &RunRecord, map: &OccupancyGrid, ego: usize, zones: &NormZones) -> AgentMetrics {
-    let info = &record.vessels[ego];
-    let mut min_v: Vec<f64> = vec![f64::INFINITY; record.vessels.len()];
-    let mut min_quay = f64::INFINITY;
-    let (mut vc, mut qc, mut first) = (false, false, None::<f64>);
-    for s in &record.samples {
-        let Some(Some(e)) = s.vessels.get(ego) else { continue };
-        let q = footprint_map_clearance(map, e[0], e[1], e[2]);
-        min_quay = min_quay.min(q);
-        if q <= 0.0 {
-            qc = true;
-            first.get_or_insert(s.t);
-        }
-        for (j, p) in s.vessels.iter().enumerate() {
-            let (Some(p), true) = (p, j != ego) else { continue };
-            let c = footprint_ellipse_clearance(e[0], e[1], e[2], &observed(&record.vessels[j], *p));
-            min_v[j] = min_v[j].min(c);
-            if c <= 0.0 {
-                vc = true;
-                first.get_or_insert(s.t);
-            }
-        }
-    }
-    let ev = violations(record, ego, zones);
-    let rh = ev.iter().filter(|e| e.handedness == Handedness::Right).count();
-    let lh = ev.len() - rh;
-    let calls: Vec<_> = record.controls.iter().filter(|c| c.vessel == ego).collect();
-    let times: Vec<f64> = calls.iter().map(|c| c.solve_ms).collect();
-    let goal = record.goals.iter().find(|g| g.vessel == ego).and_then(|g| g.reached_at);
-    AgentMetrics {
-        vessel: ego,
-        method: info.method.clone().unwrap_or_default(),
-        reached_goal: goal.is_some(),
-        time_to_goal: goal,
-        collision: vc || qc,
-        vessel_collision: vc,
-        quay_collision: qc,
-        first_collision_t: first,
-        min_clearance_vessels: record
-            .vessels
-            .iter()
-            .filter(|v| v.id != ego && min_v[v.id].is_finite())
-            .map(|v| (v.id, v.name.clone(), min_v[v.id]))
-            .collect(),
-        min_clearance_quay: min_quay,
-        rh_violations: rh,
-        lh_violations: lh,
-        rh_violation_pct: if ev.is_empty() { 0.0 } else { 100.0 * rh as f64 / ev.len() as f64 },
-        violation_free: ev.is_empty(),
-        violations: ev,
-        control_steps: calls.len(),
-        solve_ms_median: stats::or_zero(stats::median(&times)),
-        solve_ms_max: times.iter().cloned().fold(0.0, f64::max),
-        solver_failures: calls.iter().filter(|c| !c.status.is_ok()).count(),
-    }
+    standard_metrics().agent_metrics(record, map, ego, zones)
 }
 
-/// Metrics of every controlled vessel of a record.
+/// Metrics of every controlled vessel of a record: the [`standard_metrics`].
 pub fn run_metrics(record: &RunRecord, map: &OccupancyGrid, zones: &NormZones) -> Vec<AgentMetrics> {
-    record.controlled_ids().into_iter().map(|id| agent_metrics(record, map, id, zones)).collect()
+    standard_metrics().run_metrics(record, map, zones)
 }
