@@ -104,3 +104,42 @@ fn the_command_line_refuses_duplicates_and_an_existing_folder_before_running() {
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--force"), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(!tmp.path().read_dir().unwrap().any(|e| e.unwrap().file_name().to_string_lossy().contains("incomplete")), "refused before anything was staged");
 }
+
+#[test]
+fn ctrl_c_in_the_middle_of_an_evaluation_leaves_the_old_results_and_a_marked_folder() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tmp.path().join("suite");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(root.join("scenarios/paper/head_on_motorboat.toml"), dir.join("head_on_motorboat.toml")).unwrap();
+    // Old, complete results.
+    let out = tmp.path().join("results");
+    std::fs::create_dir_all(out.join("runs")).unwrap();
+    std::fs::write(out.join("metrics.json"), "{\"old\": true}").unwrap();
+    std::fs::write(out.join("report.md"), "# old report\n").unwrap();
+    std::fs::write(out.join("runs/old__run__00.json"), "{}").unwrap();
+    let before = tree(&out);
+    // Three RA-MPCC runs of 140 s simulated on one thread: seconds of work even on a fast machine.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ra-mpcc"))
+        .args(["evaluate", "--force", "--no-multi", "--no-plots", "--runs", "3", "--threads", "1", "--methods", "ra-mpcc", "--suite"])
+        .arg(&dir)
+        .arg("--out")
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let staging = tmp.path().join(format!(".results.incomplete-{}", child.id()));
+    let t0 = std::time::Instant::now();
+    while !staging.join("runs").exists() && t0.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    assert!(child.try_wait().unwrap().is_none(), "the evaluation ended before it could be interrupted");
+    let sent = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(sent.success());
+    let status = child.wait().unwrap();
+    assert!(!status.success());
+    assert_eq!(tree(&out), before, "the old results are complete and untouched");
+    assert!(staging.join(INCOMPLETE_MARKER).exists(), "the partial results are marked incomplete");
+}
