@@ -149,7 +149,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 seed,
                 plots: !no_plots,
                 threads,
-                compute: canal_sim::ComputeModel { cpu_slowdown: 1.0, wall_clock_limit },
+                compute: canal_sim::ComputeModel { wall_clock_limit, ..Default::default() },
                 cpu_slowdowns: cpu_slowdown,
                 ..EvalOptions::default()
             };

@@ -29,6 +29,7 @@ pub(super) fn push_reliability_metrics(s: &mut MetricSet) -> Result<(), MetricEr
 }
 
 const REL: &[Table] = &[Table::Reliability, Table::AllMetrics];
+const REL_SCENARIO: &[Table] = &[Table::Reliability, Table::AllMetrics, Table::PerScenario];
 
 /// Control periods whose command was a fallback (a stale plan or zero thrust); total.
 pub struct FallbackTicks;
@@ -46,7 +47,7 @@ impl Metric for FallbackTicks {
         Some(agg::sum_counts(v))
     }
     fn column(&self) -> Option<Column> {
-        Some(Column::new("fallback ticks", REL, CellFormat::Count))
+        Some(Column::new("fallback ticks", REL_SCENARIO, CellFormat::Count))
     }
 }
 
@@ -151,7 +152,7 @@ impl Metric for Stuck {
         Some(agg::count_true(v))
     }
     fn column(&self) -> Option<Column> {
-        Some(Column::new("stuck runs", REL, CellFormat::Count))
+        Some(Column::new("stuck runs", REL_SCENARIO, CellFormat::Count))
     }
 }
 
