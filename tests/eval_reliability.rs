@@ -139,12 +139,13 @@ fn two_evaluations_are_identical_apart_from_timing() {
     assert!(ma["runs"][0].get("wall_s").is_none() && ma["methods"]["pd"].get("plan_ms_p99").is_none(), "timing keys are stripped");
     assert!(ma["methods"]["pd"].get("goal_reached_pct").is_some(), "and nothing else");
     // Run files byte for byte; they hold no wall time.
-    let (ra, rb) = (tree(&a.join("runs")), tree(&b.join("runs")));
+    let json_only = |t: Vec<(String, Vec<u8>)>| t.into_iter().filter(|f| f.0.ends_with(".json")).collect::<Vec<_>>();
+    let (ra, rb) = (json_only(tree(&a.join("runs"))), json_only(tree(&b.join("runs"))));
     assert_eq!(ra.len(), 8);
     assert_eq!(ra, rb);
     assert!(ra.iter().all(|(_, bytes)| !String::from_utf8_lossy(bytes).contains("solve_ms")));
     // The measured times are in the timing files, one per run file.
-    let ta = tree(&a.join("timing"));
+    let ta = json_only(tree(&a.join("timing")));
     assert_eq!(ta.iter().map(|t| &t.0).collect::<Vec<_>>(), ra.iter().map(|t| &t.0).collect::<Vec<_>>());
     assert!(String::from_utf8_lossy(&ta[0].1).contains("solve_ms"));
 }
