@@ -44,7 +44,7 @@ fn record(n: usize, other: impl Fn(f64) -> Option<[f64; 5]>, other_size: (f64, f
         goal_tolerance: 1.0,
         vessels: vec![info(0, 0.9, 0.45, true), info(1, other_size.0, other_size.1, false)],
         samples,
-        controls: vec![ControlRecord { t: 0.0, vessel: 0, command: [0.0; 4], applied: [0.0; 4], status: ControlStatus::Ok, source: Default::default(), work: Default::default(), solve_ms: 1.0, slack_used: 0.0 }],
+        controls: vec![ControlRecord { t: 0.0, vessel: 0, command: [0.0; 4], applied: [0.0; 4], status: ControlStatus::Ok, source: Default::default(), work: Default::default(), solve_ms: 1.0, slack_used: 0.0, predicted: Vec::new() }],
         goals: vec![GoalOutcome { vessel: 0, reached_at: None, diverged: false }],
     }
 }

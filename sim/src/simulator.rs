@@ -289,6 +289,10 @@ pub struct ControlRecord {
     pub solve_ms: f64,
     /// Slack used.
     pub slack_used: f64,
+    /// The plan's predicted poses [x, y, psi] per stage (empty when the controller gives
+    /// none), for replays; absent in run files written before it was recorded.
+    #[serde(default)]
+    pub predicted: Vec<[f64; 3]>,
 }
 
 /// Per controlled vessel outcome.
@@ -519,6 +523,7 @@ pub fn simulate(
                 work: out.work,
                 solve_ms: out.solve_ms,
                 slack_used: out.slack_used,
+                predicted: out.predicted,
             });
         }
         // Plant: substeps with the command held.
