@@ -74,6 +74,122 @@ fn hull(p: &[f64; 5], length: f64, width: f64) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// An axis-aligned world rectangle [x0, x1] x [y0, y1] (the view of a figure).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewRect {
+    /// Left edge [m].
+    pub x0: f64,
+    /// Right edge [m].
+    pub x1: f64,
+    /// Bottom edge [m].
+    pub y0: f64,
+    /// Top edge [m].
+    pub y1: f64,
+}
+
+impl ViewRect {
+    /// Whether the point is inside (edges included).
+    pub fn contains(&self, p: (f64, f64)) -> bool {
+        p.0 >= self.x0 && p.0 <= self.x1 && p.1 >= self.y0 && p.1 <= self.y1
+    }
+}
+
+/// The part of segment a-b inside `view` (Liang-Barsky), None if it misses the view.
+///
+/// The plotting backend clamps coordinates outside the chart onto its border, so anything
+/// drawn must be clipped to the view first, or a track leaving the view is drawn as a line
+/// along the border.
+pub fn clip_segment(a: (f64, f64), b: (f64, f64), view: &ViewRect) -> Option<((f64, f64), (f64, f64))> {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (p, q) in [(-dx, a.0 - view.x0), (dx, view.x1 - a.0), (-dy, a.1 - view.y0), (dy, view.y1 - a.1)] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return None;
+            }
+        } else {
+            let r = q / p;
+            if p < 0.0 {
+                t0 = t0.max(r);
+            } else {
+                t1 = t1.min(r);
+            }
+        }
+    }
+    if !(t0 <= t1) {
+        return None;
+    }
+    Some(((a.0 + t0 * dx, a.1 + t0 * dy), (a.0 + t1 * dx, a.1 + t1 * dy)))
+}
+
+/// The pieces of a polyline inside `view` (each piece has at least two points).
+pub fn clip_polyline(points: &[(f64, f64)], view: &ViewRect) -> Vec<Vec<(f64, f64)>> {
+    let mut pieces: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut current: Vec<(f64, f64)> = Vec::new();
+    for w in points.windows(2) {
+        match clip_segment(w[0], w[1], view) {
+            Some((a, b)) => {
+                if current.last() != Some(&a) {
+                    if current.len() >= 2 {
+                        pieces.push(std::mem::take(&mut current));
+                    }
+                    current.clear();
+                    current.push(a);
+                }
+                current.push(b);
+            }
+            None => {
+                if current.len() >= 2 {
+                    pieces.push(std::mem::take(&mut current));
+                }
+                current.clear();
+            }
+        }
+    }
+    if current.len() >= 2 {
+        pieces.push(current);
+    }
+    pieces
+}
+
+/// A polygon clipped to `view` (Sutherland-Hodgman; the view is convex, so the result is one
+/// polygon), empty if nothing of it is inside.
+pub fn clip_polygon(poly: &[(f64, f64)], view: &ViewRect) -> Vec<(f64, f64)> {
+    type Edge = (fn(&ViewRect, (f64, f64)) -> bool, fn(&ViewRect, (f64, f64), (f64, f64)) -> (f64, f64));
+    fn at_x(a: (f64, f64), b: (f64, f64), x: f64) -> (f64, f64) {
+        (x, a.1 + (b.1 - a.1) * (x - a.0) / (b.0 - a.0))
+    }
+    fn at_y(a: (f64, f64), b: (f64, f64), y: f64) -> (f64, f64) {
+        (a.0 + (b.0 - a.0) * (y - a.1) / (b.1 - a.1), y)
+    }
+    let edges: [Edge; 4] = [
+        (|v, p| p.0 >= v.x0, |v, a, b| at_x(a, b, v.x0)),
+        (|v, p| p.0 <= v.x1, |v, a, b| at_x(a, b, v.x1)),
+        (|v, p| p.1 >= v.y0, |v, a, b| at_y(a, b, v.y0)),
+        (|v, p| p.1 <= v.y1, |v, a, b| at_y(a, b, v.y1)),
+    ];
+    let mut out = poly.to_vec();
+    for (inside, cross) in edges {
+        let input = std::mem::take(&mut out);
+        for (i, &cur) in input.iter().enumerate() {
+            let prev = input[(i + input.len() - 1) % input.len()];
+            match (inside(view, prev), inside(view, cur)) {
+                (true, true) => out.push(cur),
+                (true, false) => out.push(cross(view, prev, cur)),
+                (false, true) => {
+                    out.push(cross(view, prev, cur));
+                    out.push(cur);
+                }
+                (false, false) => {}
+            }
+        }
+        if out.is_empty() {
+            break;
+        }
+    }
+    out
+}
+
 /// World view [x0, x1] x [y0, y1] of a run: the controlled vessels' paths and trajectories
 /// plus a margin.
 fn view(record: &RunRecord, margin: f64) -> (f64, f64, f64, f64) {
@@ -156,6 +272,7 @@ pub fn plot_run(record: &RunRecord, map: &OccupancyGrid, path: &Path, title: &st
         }
     }
 
+    let rect = ViewRect { x0, x1, y0, y1 };
     let controlled = record.controlled_ids();
     let t_end = record.samples.last().map_or(1.0, |s| s.t).max(1e-9);
     // Global paths.
@@ -168,7 +285,9 @@ pub fn plot_run(record: &RunRecord, map: &OccupancyGrid, path: &Path, title: &st
             }
             Err(_) => wps.iter().map(|p| (p[0], p[1])).collect(),
         };
-        chart.draw_series(LineSeries::new(pts, PATH_BLUE.stroke_width(2))).map_err(&e)?;
+        for piece in clip_polyline(&pts, &rect) {
+            chart.draw_series(LineSeries::new(piece, PATH_BLUE.stroke_width(2))).map_err(&e)?;
+        }
     }
     // Trajectories, footprints and time stamps.
     let step = (opts.footprint_interval / record.sample_interval).round().max(1.0) as usize;
@@ -178,17 +297,17 @@ pub fn plot_run(record: &RunRecord, map: &OccupancyGrid, path: &Path, title: &st
             Some(k) => CONTROLLED_RAMPS[k % CONTROLLED_RAMPS.len()],
             None => OBSTACLE_RAMP,
         };
-        let traj: Vec<(f64, f64, f64)> = record
+        let traj: Vec<Option<(f64, f64, f64)>> = record
             .samples
             .iter()
-            .filter_map(|s| s.vessels.get(vid).copied().flatten().map(|p| (s.t, p[0], p[1])))
-            .filter(|(_, x, y)| *x > x0 - 30.0 && *x < x1 + 30.0 && *y > y0 - 30.0 && *y < y1 + 30.0)
+            .map(|s| s.vessels.get(vid).copied().flatten().map(|p| (s.t, p[0], p[1])))
             .collect();
-        if traj.len() >= 2 {
-            for wdw in traj.windows(2) {
-                let c = lerp(ramp.0, ramp.1, wdw[0].0 / t_end);
-                chart.draw_series(std::iter::once(PathElement::new(vec![(wdw[0].1, wdw[0].2), (wdw[1].1, wdw[1].2)], c.stroke_width(2)))).map_err(&e)?;
-            }
+        // Consecutive samples of a present vessel, each segment clipped to the view.
+        for wdw in traj.windows(2) {
+            let (Some(a), Some(b)) = (wdw[0], wdw[1]) else { continue };
+            let Some((pa, pb)) = clip_segment((a.1, a.2), (b.1, b.2), &rect) else { continue };
+            let c = lerp(ramp.0, ramp.1, a.0 / t_end);
+            chart.draw_series(std::iter::once(PathElement::new(vec![pa, pb], c.stroke_width(2)))).map_err(&e)?;
         }
         // Long, fast boats get sparser footprints so they do not overlap.
         let speeds: Vec<f64> = record.samples.iter().filter_map(|s| s.vessels.get(vid).copied().flatten()).map(|p| p[3].hypot(p[4])).collect();
@@ -206,12 +325,17 @@ pub fn plot_run(record: &RunRecord, map: &OccupancyGrid, path: &Path, title: &st
             }
             let c = lerp(ramp.0, ramp.1, s.t / t_end);
             let poly = hull(p, info.length, info.width);
-            chart.draw_series(std::iter::once(Polygon::new(poly.clone(), c.mix(0.55).filled()))).map_err(&e)?;
+            let inside = clip_polygon(&poly, &rect);
+            if inside.len() >= 3 {
+                chart.draw_series(std::iter::once(Polygon::new(inside, c.mix(0.55).filled()))).map_err(&e)?;
+            }
             let mut outline = poly.clone();
             outline.push(poly[0]);
-            chart.draw_series(std::iter::once(PathElement::new(outline, c.stroke_width(1)))).map_err(&e)?;
-            if k % label_every.div_ceil(spacing) == 0 {
-                let off = 0.5 * info.width.max(0.45) + 0.6;
+            for piece in clip_polyline(&outline, &rect) {
+                chart.draw_series(std::iter::once(PathElement::new(piece, c.stroke_width(1)))).map_err(&e)?;
+            }
+            let off = 0.5 * info.width.max(0.45) + 0.6;
+            if k % label_every.div_ceil(spacing) == 0 && rect.contains((p[0] + off * 0.3, p[1] + off)) {
                 chart
                     .draw_series(std::iter::once(Text::new(format!("{:.0}", s.t), (p[0] + off * 0.3, p[1] + off), ("sans-serif", 13).into_font().color(&c.mix(1.0)))))
                     .map_err(&e)?;
@@ -278,4 +402,58 @@ pub fn plot_cost_field(
     chart.draw_series(std::iter::once(PathElement::new(vec![(0.0, 0.0), (length * 0.8, 0.0)], BLACK.stroke_width(2)))).map_err(&e)?;
     root.present().map_err(&e)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const VIEW: ViewRect = ViewRect { x0: 0.0, x1: 10.0, y0: 0.0, y1: 5.0 };
+
+    fn close(a: (f64, f64), b: (f64, f64)) -> bool {
+        (a.0 - b.0).abs() < 1e-12 && (a.1 - b.1).abs() < 1e-12
+    }
+
+    #[test]
+    fn segments_are_cut_at_the_view_edges() {
+        // Inside: unchanged.
+        let (a, b) = clip_segment((1.0, 1.0), (2.0, 3.0), &VIEW).unwrap();
+        assert!(close(a, (1.0, 1.0)) && close(b, (2.0, 3.0)));
+        // Leaving through the top edge at x = 2.
+        let (a, b) = clip_segment((1.0, 4.0), (3.0, 6.0), &VIEW).unwrap();
+        assert!(close(a, (1.0, 4.0)) && close(b, (2.0, 5.0)), "{a:?} {b:?}");
+        // Crossing the whole view diagonally through two edges.
+        let (a, b) = clip_segment((-5.0, -5.0), (15.0, 15.0), &VIEW).unwrap();
+        assert!(close(a, (0.0, 0.0)) && close(b, (5.0, 5.0)), "{a:?} {b:?}");
+        // Entirely outside, also parallel to an edge and outside of it.
+        assert!(clip_segment((11.0, 1.0), (20.0, 30.0), &VIEW).is_none());
+        assert!(clip_segment((1.0, 6.0), (9.0, 6.0), &VIEW).is_none());
+        // Passing outside a corner.
+        assert!(clip_segment((9.0, 7.0), (13.0, 3.0), &VIEW).is_none());
+        // Touching the corner (10, 5) is a degenerate piece, not a miss.
+        let (a, b) = clip_segment((8.0, 7.0), (12.0, 3.0), &VIEW).unwrap();
+        assert!(close(a, (10.0, 5.0)) && close(b, (10.0, 5.0)), "{a:?} {b:?}");
+    }
+
+    #[test]
+    fn a_polyline_that_leaves_and_returns_becomes_two_pieces() {
+        let pts = [(1.0, 1.0), (1.0, 4.0), (1.0, 8.0), (6.0, 8.0), (6.0, 4.0), (6.0, 1.0)];
+        let pieces = clip_polyline(&pts, &VIEW);
+        assert_eq!(pieces.len(), 2, "{pieces:?}");
+        assert_eq!(pieces[0], vec![(1.0, 1.0), (1.0, 4.0), (1.0, 5.0)]);
+        assert_eq!(pieces[1], vec![(6.0, 5.0), (6.0, 4.0), (6.0, 1.0)]);
+        // Nothing is left of a polyline outside the view.
+        assert!(clip_polyline(&[(20.0, 0.0), (30.0, 1.0), (40.0, 20.0)], &VIEW).is_empty());
+    }
+
+    #[test]
+    fn polygons_are_cut_to_the_view() {
+        // A square over the right edge keeps its inside half.
+        let sq = [(9.0, 1.0), (11.0, 1.0), (11.0, 3.0), (9.0, 3.0)];
+        let c = clip_polygon(&sq, &VIEW);
+        assert!(c.iter().all(|p| VIEW.contains(*p)), "{c:?}");
+        let area = |p: &[(f64, f64)]| 0.5 * (0..p.len()).map(|i| p[i].0 * p[(i + 1) % p.len()].1 - p[(i + 1) % p.len()].0 * p[i].1).sum::<f64>().abs();
+        assert!((area(&c) - 2.0).abs() < 1e-12, "area {}", area(&c));
+        assert!(clip_polygon(&[(20.0, 1.0), (21.0, 1.0), (21.0, 2.0)], &VIEW).is_empty());
+    }
 }
