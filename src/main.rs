@@ -4,6 +4,7 @@
 //! * `run <scenario.toml> --method m`: one run with a short summary;
 //! * `bench canal-bench-v1 --json file`: the solver benchmark against CasADi + IPOPT;
 //! * `export <model> --out dir`: a generated solver as a self-contained C library;
+//! * `replay RUN.json --out page.html`: the interactive HTML replay of a run file;
 //! * `maps --out dir`: write the canal occupancy grids as ROS map_server files.
 
 use std::path::PathBuf;
@@ -11,7 +12,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use canal_sim::eval::{self, EvalOptions};
-use canal_sim::{canal_maps, methods};
+use canal_sim::{canal_maps, methods, replay};
 
 #[derive(Parser)]
 #[command(name = "ra-mpcc", version, about = "Regulations-aware MPCC for autonomous surface vessels in urban canals")]
@@ -111,6 +112,15 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Write the interactive HTML replay of a run file (self-contained; `evaluate` writes one
+    /// beside every run file).
+    Replay {
+        /// Run file (`runs/*.json` of an evaluation, or `run --run-file`).
+        run_file: PathBuf,
+        /// Page to write (default: the run file with `.html`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Write the canal maps (ROS map_server YAML + PGM).
     Maps {
         /// Output directory.
@@ -198,6 +208,13 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 s.native_libs,
                 s.out_dir.display()
             );
+        }
+        Command::Replay { run_file, out } => {
+            let record = replay::read_run_file(&run_file)?;
+            let map = replay::load_run_map(&record)?;
+            let out = out.unwrap_or_else(|| run_file.with_extension("html"));
+            let bytes = replay::write_replay(&record, &map, &out)?;
+            println!("wrote {} ({:.0} kB)", out.display(), bytes as f64 / 1e3);
         }
         Command::Maps { out } => {
             for p in canal_maps::generate_maps(&out)? {

@@ -3,7 +3,8 @@
 //! - `report.md`: Table I (per method: mean % right-handed violations and % collisions over all
 //!   runs) with the other metrics and a per-scenario breakdown,
 //! - `metrics.json`: the same numbers, machine readable, plus every run's metrics,
-//! - `runs/<scenario>__<method>__<run>.json`: one [`RunRecord`] per run,
+//! - `runs/<scenario>__<method>__<run>.json`: one [`RunRecord`] per run, and beside it its
+//!   interactive replay `runs/<scenario>__<method>__<run>.html` ([`crate::replay`]),
 //! - `figures/`: a trajectory plot per scenario and method (fig. 6 / fig. 10 style) and the
 //!   regulation-cost field (fig. 7).
 //!
@@ -371,7 +372,10 @@ pub fn run_suite(opts: &EvalOptions, registry: &MethodRegistry) -> Result<SuiteR
                 let name = format!("{}__{}__{:02}.json", sanitize(s.name()), sanitize(method), r);
                 let path = runs_dir.join(&name);
                 match write_json(&path, &record) {
-                    Ok(()) => res.file = Some(format!("runs/{name}")),
+                    Ok(()) => {
+                        res.file = Some(format!("runs/{name}"));
+                        res.error = crate::replay::write_run_replay(&record, &path).err().map(|e| e.to_string());
+                    }
                     Err(e) => res.error = Some(e.to_string()),
                 }
                 res.sim_time = record.samples.last().map_or(0.0, |x| x.t);

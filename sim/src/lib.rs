@@ -11,6 +11,7 @@
 //! * [`eval`] — runs methods x scenarios x seeds in parallel and writes `report.md`,
 //!   `metrics.json`, run files and [`plot`] figures; [`methods`] is the registry of the
 //!   compared planners by name;
+//! * [`replay`] — a self-contained interactive HTML replay of every run file;
 //! * [`rng`] and [`stats`] — the one seeded RNG and the one statistics module of the project's
 //!   applications.
 #![deny(missing_docs)]
@@ -20,6 +21,7 @@ pub mod eval;
 pub mod methods;
 pub mod metrics;
 pub mod plot;
+pub mod replay;
 pub mod rng;
 pub mod scenario;
 pub mod simulator;
