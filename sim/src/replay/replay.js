@@ -209,7 +209,7 @@
   }
 
   function drawPlot() {
-    var W = 1200, H = 220, L = 50, R = 10, TOP = 22, B = 30;
+    var W = 1200, H = 220, L = 50, R = 24, TOP = 22, B = 30;
     pctx.setTransform(dpr, 0, 0, dpr, 0, 0);
     pctx.fillStyle = '#fff'; pctx.fillRect(0, 0, W, H);
     var series = [{ name: 'quay', colour: [0, 0, 0], v: D.clearance.quay }];
@@ -321,7 +321,7 @@
   follow.addEventListener('change', render);
   zoomSel.addEventListener('change', render);
   plot.addEventListener('click', function (e) {
-    var r = plot.getBoundingClientRect(), t = (e.clientX - r.left - 50) / (1200 - 60) * tEnd;
+    var r = plot.getBoundingClientRect(), t = (e.clientX - r.left - 50) / (1200 - 50 - 24) * tEnd;
     seekTime(Math.max(0, Math.min(tEnd, t))); playT = T[current];
   });
   document.addEventListener('keydown', function (e) {
