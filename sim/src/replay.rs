@@ -352,16 +352,16 @@ fn replay_data(record: &RunRecord, map: &OccupancyGrid) -> Result<ReplayData, Re
             let mut present = Vec::new();
             let mut k = 0;
             while k < record.samples.len() {
-                if pose(k, v).is_none() {
-                    k += 1;
-                    continue;
-                }
                 let first = k;
-                while k < record.samples.len() && pose(k, v).is_some() {
-                    present.push(pose(k, v).unwrap_or_default());
+                while let Some(p) = record.samples.get(k).and_then(|s| s.vessels[v]) {
+                    present.push(p);
                     k += 1;
                 }
-                spans.extend([first, k - first]);
+                if k > first {
+                    spans.extend([first, k - first]);
+                } else {
+                    k += 1;
+                }
             }
             let (mut path_x, mut path_y) = (Vec::new(), Vec::new());
             if info.waypoints.len() >= 2 {
