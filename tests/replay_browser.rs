@@ -2,7 +2,8 @@
 //! RA-MPCC run at two times given in the URL fragment (`#t=...`), and the test checks that the
 //! page reports no script error, that the scene canvas shows the map where the page's own
 //! world-to-pixel transform says it is (quay dark, water light), and that the ego is drawn
-//! where the run file says it is at that time. A broken page must be reported as an error.
+//! where the run file says it is at that time. Then it plays the page for 3 s of virtual time
+//! and checks that time advanced, and a broken page must be reported as an error.
 //!
 //! The page and the screenshots stay in `target/tmp/replay_browser/`.
 //!
@@ -207,6 +208,13 @@ fn replay_page_draws_the_ego_where_the_run_file_says_in_headless_chromium() {
         ego_pixels_seen.push((t, pts.len(), cx, cy, ex, ey));
     }
     assert!((ego_pixels_seen[0].2 - ego_pixels_seen[1].2).abs() > 20.0, "the ego moved between the two times: {ego_pixels_seen:?}");
+
+    // Play: from t = 5 s with 3 s of the browser's virtual time, the page plays ~3 s of the run
+    // (1x speed; virtual time makes this independent of the machine's load).
+    let dom = chromium(&bin, &["--virtual-time-budget=3000".to_string(), "--dump-dom".to_string()], &file_url(&page, "t=5&play=1"));
+    assert_eq!(attribute(&dom, "status", "data-state").as_deref(), Some("ok"), "playing page; title `{}`", title(&dom));
+    let played: f64 = attribute(&dom, "status", "data-t").expect("data-t").parse().expect("data-t number");
+    assert!((7.0..=9.0).contains(&played), "after 3 s of playing from 5 s the page shows t = {played}");
 
     // A page whose script fails must say so (the check above can fail).
     let html = std::fs::read_to_string(&page).expect("page");

@@ -17,7 +17,8 @@
 //! 1 ms) and delta-coded; the page decodes them (`replay/replay.js`).
 //!
 //! Page contract (used by the browser test, `tests/replay_browser.rs`): the URL fragment
-//! `#t=SECONDS` selects the time shown; after drawing, the element `#status` carries
+//! `#t=SECONDS` selects the time shown (`&play=1` starts playing from there, `&follow=1`
+//! follows the ego); after drawing, the element `#status` carries
 //! `data-state="ok"`, `data-t` (the time shown), `data-canvas` (the scene canvas' content box
 //! `[left, top, width, height]` in page CSS px) and `data-transform` (`[ox, oy, s]`: a world
 //! point (x, y) is drawn at canvas pixel (ox + s x, oy - s y)), and the title starts with

@@ -1,5 +1,6 @@
 // Replay of one ra-mpcc run (data in #replay-data, written by canal_sim::replay).
-// Contract with the browser test: `#t=SECONDS` selects the time; after every draw #status has
+// Contract with the browser test: `#t=SECONDS` selects the time (`&play=1` starts playing,
+// `&follow=1` follows the ego); after every draw #status has
 // data-state="ok", data-t,
 // data-canvas ([left, top, width, height] of the scene canvas in page CSS px) and
 // data-transform ([ox, oy, s]: world (x, y) is at canvas pixel (ox + s x, oy - s y)).
@@ -297,6 +298,7 @@
     var m = /(?:^|[#&])t=([0-9.eE+-]+)/.exec(window.location.hash);
     if (/(?:^|[#&])follow=1/.test(window.location.hash)) { follow.checked = true; }
     seekTime(m ? parseFloat(m[1]) : 0);
+    if (/(?:^|[#&])play=1/.test(window.location.hash) && !playing) { setPlaying(true); }
   }
   function setPlaying(p) {
     playing = p;
@@ -304,16 +306,19 @@
     if (playing) {
       if (current >= n - 1) { current = 0; }
       playT = T[current]; lastFrame = null;
-      window.requestAnimationFrame(frame);
+      frame();
     }
   }
-  function frame(ts) {
+  // Timer-driven (25 frames/s) rather than requestAnimationFrame: headless browsers with a
+  // virtual time budget run timers but may never produce animation frames.
+  function frame() {
     if (!playing) { return; }
-    if (lastFrame !== null) { playT += (ts - lastFrame) / 1000 * parseFloat(speedSel.value); }
-    lastFrame = ts;
+    var now = performance.now();
+    if (lastFrame !== null) { playT += (now - lastFrame) / 1000 * parseFloat(speedSel.value); }
+    lastFrame = now;
     if (playT >= tEnd) { playT = tEnd; seekTime(playT); setPlaying(false); return; }
     seekTime(playT);
-    window.requestAnimationFrame(frame);
+    window.setTimeout(frame, 40);
   }
 
   playBtn.addEventListener('click', function () { setPlaying(!playing); });
