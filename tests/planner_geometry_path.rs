@@ -230,3 +230,31 @@ fn bad_waypoints_are_errors() {
     let msg = ReferencePath::from_waypoints(&[[0.0, 0.0], [0.0, 0.0]]).unwrap_err().to_string();
     assert!(msg.contains("waypoints 0 and 1"), "{msg}");
 }
+
+#[test]
+fn the_polyline_bound_is_a_validated_setting() {
+    use canal_planner::path::PathSettings;
+    assert_eq!(PathSettings::default().max_deviation, 2.5);
+    for bad in [0.0, -1.0, 0.1, f64::NAN, f64::INFINITY] {
+        let s = PathSettings { max_deviation: bad, ..PathSettings::default() };
+        assert!(matches!(s.validate(), Err(PathError::InvalidSettings(_))), "{bad}");
+    }
+    // A tighter bound pins the corner of the sharp turn (1.9 m off with the default).
+    let loose = ReferencePath::from_waypoints(&sharp_turn()).unwrap();
+    assert!(loose.polyline_deviation() > 1.5 && loose.polyline_deviation() <= 2.5, "{}", loose.polyline_deviation());
+    let tight = ReferencePath::from_waypoints_with(&sharp_turn(), &PathSettings { max_deviation: 0.5, ..PathSettings::default() }).unwrap();
+    assert!(tight.polyline_deviation() <= 0.5, "{}", tight.polyline_deviation());
+    for (w, &th) in sharp_turn().iter().zip(tight.waypoint_thetas()) {
+        assert!(dist(tight.position(th), *w) < WAYPOINT_TOL);
+    }
+}
+
+#[test]
+fn too_many_waypoints_or_too_long_a_polyline_are_errors() {
+    use canal_planner::path::{MAX_POLYLINE_LENGTH, MAX_WAYPOINTS};
+    let many: Vec<[f64; 2]> = (0..=MAX_WAYPOINTS).map(|i| [i as f64, 0.0]).collect();
+    assert!(matches!(ReferencePath::from_waypoints(&many), Err(PathError::TooManyWaypoints { .. })));
+    let long = [[0.0, 0.0], [MAX_POLYLINE_LENGTH + 1.0, 0.0]];
+    assert!(matches!(ReferencePath::from_waypoints(&long), Err(PathError::TooLong { .. })));
+    assert!(ReferencePath::from_waypoints(&[[0.0, 0.0], [1e300, 0.0]]).is_err());
+}

@@ -77,3 +77,37 @@ fn multi_suite_loads_with_controlled_roboats() {
         assert_eq!(s.methods_needed("ra-mpcc"), vec!["ra-mpcc".to_string()]);
     }
 }
+
+/// The path construction holds paths to within 2.5 m of the waypoint polyline by pinning
+/// points near sharp corners; the committed suites are smooth enough to need no pins, so their
+/// paths (and hence the evaluation results) are exactly those of the unbounded construction.
+#[test]
+fn committed_suite_paths_are_unchanged_by_the_polyline_bound() {
+    use canal_planner::path::{PathSettings, ReferencePath};
+    let unbounded = PathSettings { max_deviation: 1e9, ..PathSettings::default() };
+    let mut moved = 0.0f64;
+    let mut deviation = 0.0f64;
+    for suite in ["paper", "multi"] {
+        for s in load_suite(&scenarios_dir().join(suite)).unwrap() {
+            let mut lists = vec![s.spec.ego.waypoints.clone()];
+            lists.extend(s.others.iter().filter_map(|o| match &o.motion {
+                OtherMotion::Controlled(c) => Some(c.waypoints.clone()),
+                OtherMotion::Track(_) => None,
+            }));
+            for w in lists {
+                let bounded = ReferencePath::from_waypoints(&w).unwrap();
+                let free = ReferencePath::from_waypoints_with(&w, &unbounded).unwrap();
+                assert_eq!(bounded.segment_count(), free.segment_count(), "{}", s.name());
+                for k in 0..=1000 {
+                    let th = free.length() * k as f64 / 1000.0;
+                    let (a, b) = (bounded.position(th), free.position(th));
+                    moved = moved.max((a[0] - b[0]).hypot(a[1] - b[1]));
+                }
+                deviation = deviation.max(bounded.polyline_deviation());
+            }
+        }
+    }
+    println!("suite paths: moved by at most {moved:e} m; largest distance from the polyline {deviation:.2} m");
+    assert_eq!(moved, 0.0);
+    assert!(deviation > 2.0 && deviation <= 2.5, "{deviation}");
+}

@@ -6,17 +6,38 @@
 //! 1. A **natural** cubic spline (zero second derivative at both ends) through the waypoints in
 //!    a chordal parameter; the knot intervals are then iterated to the arc lengths of the
 //!    segments until they agree to 1e-9 m (a few iterations).
-//! 2. That curve is sampled at short intervals (at most `max_segment_length`, 2 m by default),
+//! 2. **Bound on the distance to the waypoint polyline.** One spline through all waypoints
+//!    overshoots at sharp corners and turn-backs (a U-turn of 5 m between two 95 m legs swings
+//!    20 m to the side, across both quays of a canal). Every point of the path between
+//!    waypoints i and i + 1 must lie within [`PathSettings::max_deviation`] (2.5 m by default)
+//!    of the polyline segment from waypoint i to i + 1. Where the spline of step 1 does not,
+//!    extra interpolation points are *pinned on that polyline segment*, graded geometrically
+//!    from both of its ends (at d, 2d, 4d, ... up to 0.4 of the segment, d = 2 x the bound at
+//!    first), and step 1 is repeated; d is halved while the segment still fails, down to
+//!    [`MIN_PIN_SPACING`]. The pinned points lie on the polyline, so the spline is held to it
+//!    near the corners. Waypoint lists whose spline already keeps the bound (every smooth list,
+//!    among them all the committed scenario suites) get no pins and the same path as without
+//!    this step. A list that still fails is rejected ([`PathError::LeavesPolyline`]).
+//! 3. That curve is sampled at short intervals (at most `max_segment_length`, 2 m by default),
 //!    the exact arc length of every sample is integrated (Gauss-Legendre), and a second
 //!    natural cubic spline is fitted through the samples *with the arc lengths as knots*.
 //!    Halving the sample spacing (only between the waypoints where it is needed, down to
 //!    2 cm) is repeated until the speed |d p / d theta| deviates from 1 by less than
-//!    `speed_tolerance` (2e-4 by default) along the whole path.
+//!    `speed_tolerance` (2e-4 by default) along the whole path. A curve on which that cannot
+//!    be reached has a cusp (a waypoint list that turns straight back on itself): it is
+//!    rejected ([`PathError::Cusp`]) rather than returned with a wrong parametrisation.
+//! 4. The finished path is checked once more against the bound of step 2, sampled every
+//!    5 cm or closer ([`ReferencePath::polyline_deviation`] is the measured maximum).
 //!
 //! The result is C2 in theta, passes exactly through the waypoints (they are samples), and
 //! theta is the distance travelled to within `speed_tolerance`. Natural end conditions are
 //! chosen over not-a-knot because they make the curvature zero at the goal, so the straight
 //! extension past the end of the path (on which the vessel stops) is C2 with the spline.
+//!
+//! # Limits
+//! At most [`MAX_WAYPOINTS`] waypoints and a polyline of at most [`MAX_POLYLINE_LENGTH`]: the
+//! path is stored as one cubic per <= 2 m (more near tight corners), so these keep a path
+//! below a few tens of MB and its construction well under a second.
 //!
 //! # Evaluation outside [0, L]
 //! [`ReferencePath::position`] is by definition what the model sees for that theta: for
@@ -49,10 +70,60 @@ pub enum PathError {
         /// Their distance \[m\].
         distance: f64,
     },
+    /// More than [`MAX_WAYPOINTS`] waypoints.
+    #[error("a reference path takes at most {max} waypoints, got {count}")]
+    TooManyWaypoints {
+        /// Waypoints given.
+        count: usize,
+        /// The limit.
+        max: usize,
+    },
+    /// The waypoint polyline is longer than [`MAX_POLYLINE_LENGTH`].
+    #[error("the waypoint polyline is {length:.0} m long; at most {max:.0} m is accepted")]
+    TooLong {
+        /// Polyline length \[m\].
+        length: f64,
+        /// The limit \[m\].
+        max: f64,
+    },
+    /// Even with points pinned on the polyline the path leaves it by more than the bound.
+    #[error(
+        "the path between waypoints {index} and {next} cannot be kept within {bound} m of the waypoint polyline \
+         (it leaves it by {deviation:.2} m): the corners there are too sharp for a smooth path; \
+         add waypoints that describe the turn",
+        next = index + 1
+    )]
+    LeavesPolyline {
+        /// First waypoint of the interval.
+        index: usize,
+        /// Largest distance from the polyline segment \[m\].
+        deviation: f64,
+        /// [`PathSettings::max_deviation`] \[m\].
+        bound: f64,
+    },
+    /// The path would stop and reverse (a cusp): the waypoints turn straight back on themselves.
+    #[error(
+        "the waypoints turn back on themselves near waypoint {index} (turn of {turn_degrees:.1} degrees): \
+         the path would have a cusp that no boat can follow; add waypoints that describe a turning circle"
+    )]
+    Cusp {
+        /// The waypoint nearest to the cusp.
+        index: usize,
+        /// Heading change of the polyline at that waypoint \[deg\] (180 = straight back).
+        turn_degrees: f64,
+    },
     /// Invalid [`PathSettings`].
     #[error("invalid path settings: {0}")]
     InvalidSettings(&'static str),
 }
+
+/// Most waypoints a path takes.
+pub const MAX_WAYPOINTS: usize = 10_000;
+/// Longest waypoint polyline \[m\] (100 km: hours of travel for any canal vessel).
+pub const MAX_POLYLINE_LENGTH: f64 = 100_000.0;
+/// Closest spacing of the points pinned on the polyline near a corner \[m\] (step 2 of the
+/// construction); a corner that needs closer pins is rejected.
+pub const MIN_PIN_SPACING: f64 = 0.02;
 
 /// Settings of the arc-length re-parametrisation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -61,11 +132,17 @@ pub struct PathSettings {
     pub max_segment_length: f64,
     /// Largest accepted deviation of |d p / d theta| from 1.
     pub speed_tolerance: f64,
+    /// Largest distance \[m\] of the path between waypoints i and i + 1 from the polyline
+    /// segment joining them (2.5 m by default: a tenth of the 20-25 m canals of the built-in
+    /// maps, so a path whose waypoints keep 2.5 m plus half a beam from the quays stays in the
+    /// water; it is also above the 2.2 m the smooth junction paths of the committed suites
+    /// need, so that they keep their shape).
+    pub max_deviation: f64,
 }
 
 impl Default for PathSettings {
     fn default() -> Self {
-        Self { max_segment_length: 2.0, speed_tolerance: 2e-4 }
+        Self { max_segment_length: 2.0, speed_tolerance: 2e-4, max_deviation: 2.5 }
     }
 }
 
@@ -77,6 +154,9 @@ impl PathSettings {
         }
         if !(self.speed_tolerance.is_finite() && self.speed_tolerance > 0.0) {
             return Err(PathError::InvalidSettings("speed_tolerance must be finite and > 0"));
+        }
+        if !(self.max_deviation.is_finite() && self.max_deviation >= 10.0 * MIN_PIN_SPACING) {
+            return Err(PathError::InvalidSettings("max_deviation must be finite and >= 0.2 m"));
         }
         Ok(())
     }
@@ -232,6 +312,7 @@ pub struct ReferencePath {
     waypoints: Vec<[f64; 2]>,
     waypoint_thetas: Vec<f64>,
     length: f64,
+    polyline_deviation: f64,
 }
 
 impl ReferencePath {
@@ -240,45 +321,74 @@ impl ReferencePath {
         Self::from_waypoints_with(waypoints, &PathSettings::default())
     }
 
-    /// Builds the path through `waypoints` (at least 2, finite, no two consecutive equal).
+    /// Builds the path through `waypoints` (at least 2 and at most [`MAX_WAYPOINTS`], finite,
+    /// no two consecutive equal, polyline at most [`MAX_POLYLINE_LENGTH`]) that keeps within
+    /// `settings.max_deviation` of the waypoint polyline (see the module docs).
     pub fn from_waypoints_with(waypoints: &[[f64; 2]], settings: &PathSettings) -> Result<Self, PathError> {
         settings.validate()?;
         if waypoints.len() < 2 {
             return Err(PathError::TooFewWaypoints(waypoints.len()));
+        }
+        if waypoints.len() > MAX_WAYPOINTS {
+            return Err(PathError::TooManyWaypoints { count: waypoints.len(), max: MAX_WAYPOINTS });
         }
         for (index, p) in waypoints.iter().enumerate() {
             if !(p[0].is_finite() && p[1].is_finite()) {
                 return Err(PathError::NonFinite { index, x: p[0], y: p[1] });
             }
         }
-        for (index, w) in waypoints.windows(2).enumerate() {
-            let distance = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+        let seg_len: Vec<f64> = waypoints.windows(2).map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1])).collect();
+        for (index, &distance) in seg_len.iter().enumerate() {
             if distance < 1e-6 {
                 return Err(PathError::DuplicateWaypoint { index, distance });
             }
         }
-
-        // Step 1: chordal natural spline, knot intervals iterated to the segment arc lengths.
-        let mut knots = cumulative(waypoints.windows(2).map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1])));
-        let mut coarse = Spline2::fit(knots.clone(), waypoints);
-        for _ in 0..50 {
-            let lengths: Vec<f64> = (0..waypoints.len() - 1).map(|i| coarse.arc_length(i, 0.0, knots[i + 1] - knots[i])).collect();
-            let mismatch = lengths.iter().zip(knots.windows(2)).map(|(l, k)| (l - (k[1] - k[0])).abs()).fold(0.0, f64::max);
-            knots = cumulative(lengths.into_iter());
-            coarse = Spline2::fit(knots.clone(), waypoints);
-            if mismatch < 1e-9 {
-                break;
-            }
+        let total: f64 = seg_len.iter().sum();
+        if !(total <= MAX_POLYLINE_LENGTH) {
+            return Err(PathError::TooLong { length: total, max: MAX_POLYLINE_LENGTH });
         }
+        let bound = settings.max_deviation;
 
-        // Step 2: sample and refit in arc length; halve the sample spacing only within the
-        // waypoint intervals whose speed is off, until |dp/dtheta| = 1 within tolerance.
+        // Steps 1 and 2: chordal natural spline in (nearly) arc length, with points pinned on
+        // the polyline segments it leaves by more than the bound. The check uses a margin so
+        // that the arc-length refit (which follows this curve to well under a millimetre)
+        // keeps the bound too.
         let n_wp_seg = waypoints.len() - 1;
-        let mut max_len = vec![settings.max_segment_length; n_wp_seg];
-        let mut best: Option<(Spline2, Vec<f64>, f64)> = None;
+        let mut pin: Vec<Option<f64>> = vec![None; n_wp_seg];
+        let mut rounds = 0usize;
+        let (points, wp_index, coarse) = loop {
+            let (points, wp_index) = pinned_points(waypoints, &seg_len, &pin);
+            let coarse = chordal_arc_spline(&points);
+            let devs = interval_deviations(&coarse, &wp_index, waypoints, 0.1);
+            let failing: Vec<usize> = (0..n_wp_seg).filter(|&i| devs[i] > PIN_MARGIN * bound).collect();
+            if failing.is_empty() {
+                break (points, wp_index, coarse);
+            }
+            rounds += 1;
+            for &i in &failing {
+                let next = pin[i].map_or(2.0 * bound, |d| 0.5 * d);
+                if next < MIN_PIN_SPACING || rounds > MAX_PIN_ROUNDS {
+                    return Err(PathError::LeavesPolyline { index: i, deviation: devs[i], bound });
+                }
+                pin[i] = Some(next);
+                // The overshoot of a segment is driven by the corners at its ends, so its
+                // neighbours are held to the polyline as well.
+                for j in [i.wrapping_sub(1), i + 1] {
+                    if j < n_wp_seg && pin[j].is_none() {
+                        pin[j] = Some(2.0 * bound);
+                    }
+                }
+            }
+        };
+
+        // Step 3: sample and refit in arc length; halve the sample spacing only within the
+        // point intervals whose speed is off, until |dp/dtheta| = 1 within tolerance.
+        let n_pt_seg = points.len() - 1;
+        let mut max_len = vec![settings.max_segment_length; n_pt_seg];
+        let mut best: Option<(Spline2, Vec<f64>, Vec<usize>, Vec<f64>)> = None;
         for _ in 0..14 {
-            let (fine, wp_thetas) = refit_in_arc_length(&coarse, waypoints, &max_len);
-            let devs = speed_deviation_per_interval(&fine, &wp_thetas);
+            let (fine, pt_thetas, pt_knots) = refit_in_arc_length(&coarse, &points, &max_len);
+            let devs = speed_deviation_per_interval(&fine, &pt_thetas);
             let dev = devs.iter().copied().fold(0.0, f64::max);
             let done = dev <= settings.speed_tolerance;
             for (len, d) in max_len.iter_mut().zip(&devs) {
@@ -286,15 +396,31 @@ impl ReferencePath {
                     *len = (*len * 0.5).max(0.02);
                 }
             }
-            if best.as_ref().map_or(true, |b| dev < b.2) {
-                best = Some((fine, wp_thetas, dev));
+            if best.as_ref().map_or(true, |b| dev < b.3.iter().copied().fold(0.0, f64::max)) {
+                best = Some((fine, pt_thetas, pt_knots, devs));
             }
             if done {
                 break;
             }
         }
         // `best` is always set: the loop runs at least once.
-        let (fine, waypoint_thetas, _) = best.ok_or(PathError::InvalidSettings("internal: no refit"))?;
+        let (fine, pt_thetas, pt_knots, speed_devs) = best.ok_or(PathError::InvalidSettings("internal: no refit"))?;
+        if let Some((worst, _)) = speed_devs.iter().enumerate().filter(|(_, d)| **d > settings.speed_tolerance).max_by(|a, b| a.1.total_cmp(b.1)) {
+            // The point interval `worst` lies in waypoint interval i: name its sharper end.
+            let i = wp_index.partition_point(|&k| k <= worst).saturating_sub(1).min(n_wp_seg - 1);
+            let (index, turn) = [i, i + 1].into_iter().map(|k| (k, turn_angle(waypoints, k))).max_by(|a, b| a.1.total_cmp(&b.1)).unwrap_or((i, 0.0));
+            return Err(PathError::Cusp { index, turn_degrees: turn.to_degrees() });
+        }
+        let fine_wp_knots: Vec<usize> = wp_index.iter().map(|&k| pt_knots[k]).collect();
+        let waypoint_thetas: Vec<f64> = wp_index.iter().map(|&k| pt_thetas[k]).collect();
+
+        // Step 4: the finished path against the bound.
+        let devs = interval_deviations(&fine, &fine_wp_knots, waypoints, 0.05);
+        let (worst, &polyline_deviation) = devs.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap_or((0, &0.0));
+        if polyline_deviation > bound {
+            return Err(PathError::LeavesPolyline { index: worst, deviation: polyline_deviation, bound });
+        }
+
         let length = *fine.t.last().unwrap_or(&0.0);
         let segments = (0..fine.x.len())
             .map(|i| SegmentCoeffs {
@@ -310,7 +436,14 @@ impl ReferencePath {
                 theta_end: fine.t[i + 1],
             })
             .collect();
-        Ok(Self { segments, waypoints: waypoints.to_vec(), waypoint_thetas, length })
+        Ok(Self { segments, waypoints: waypoints.to_vec(), waypoint_thetas, length, polyline_deviation })
+    }
+
+    /// Largest distance \[m\] of the path between waypoints i and i + 1 from the polyline segment
+    /// joining them, over all i, measured at construction (samples <= 5 cm apart); at most
+    /// [`PathSettings::max_deviation`].
+    pub fn polyline_deviation(&self) -> f64 {
+        self.polyline_deviation
     }
 
     /// Path length L \[m\] (theta of the final waypoint).
@@ -470,13 +603,100 @@ fn normalise(v: [f64; 2]) -> [f64; 2] {
     }
 }
 
-/// Samples `coarse` at <= `max_len[i]` spacing within waypoint interval i (every waypoint
-/// is a sample, taken exactly), integrates the arc length of every sample and fits a natural
-/// spline with the arc lengths as knots. Returns the new spline and the theta of each waypoint.
-fn refit_in_arc_length(coarse: &Spline2, waypoints: &[[f64; 2]], max_len: &[f64]) -> (Spline2, Vec<f64>) {
+/// Margin of the pinning check against the bound (the refit follows the coarse curve closely).
+const PIN_MARGIN: f64 = 0.98;
+/// Most pinning rounds (each halves the pin spacing of the failing segments).
+const MAX_PIN_ROUNDS: usize = 64;
+
+/// Natural spline through `points` whose knot intervals are iterated to the arc lengths of
+/// its segments (to 1e-9 m).
+fn chordal_arc_spline(points: &[[f64; 2]]) -> Spline2 {
+    let mut knots = cumulative(points.windows(2).map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1])));
+    let mut coarse = Spline2::fit(knots.clone(), points);
+    for _ in 0..50 {
+        let lengths: Vec<f64> = (0..points.len() - 1).map(|i| coarse.arc_length(i, 0.0, knots[i + 1] - knots[i])).collect();
+        let mismatch = lengths.iter().zip(knots.windows(2)).map(|(l, k)| (l - (k[1] - k[0])).abs()).fold(0.0, f64::max);
+        knots = cumulative(lengths.into_iter());
+        coarse = Spline2::fit(knots.clone(), points);
+        if mismatch < 1e-9 {
+            break;
+        }
+    }
+    coarse
+}
+
+/// The waypoints with, on every segment i that has a pin spacing d, points at distances
+/// d, 2d, 4d, ... (up to 0.4 of the segment) from both of its ends. Returns the points and the
+/// index of each waypoint among them.
+fn pinned_points(waypoints: &[[f64; 2]], seg_len: &[f64], pin: &[Option<f64>]) -> (Vec<[f64; 2]>, Vec<usize>) {
     let mut pts = vec![waypoints[0]];
+    let mut wp_index = vec![0];
+    for (i, w) in waypoints.windows(2).enumerate() {
+        let (a, b, l) = (w[0], w[1], seg_len[i]);
+        let at = |f: f64| [a[0] + (b[0] - a[0]) * f, a[1] + (b[1] - a[1]) * f];
+        if let Some(d) = pin[i] {
+            let mut from_end = Vec::new();
+            let mut s = d;
+            while s <= 0.4 * l {
+                from_end.push(s);
+                s *= 2.0;
+            }
+            pts.extend(from_end.iter().map(|s| at(s / l)));
+            pts.extend(from_end.iter().rev().map(|s| at(1.0 - s / l)));
+        }
+        pts.push(b);
+        wp_index.push(pts.len() - 1);
+    }
+    (pts, wp_index)
+}
+
+/// Distance from `p` to the segment a-b.
+fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let l2 = dx * dx + dy * dy;
+    let f = if l2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    (p[0] - a[0] - f * dx).hypot(p[1] - a[1] - f * dy)
+}
+
+/// For every waypoint interval i, the largest distance of `sp` between knots `wp_knots[i]` and
+/// `wp_knots[i + 1]` from the polyline segment of waypoints i and i + 1, sampled at most
+/// `spacing` apart in the spline parameter (which is close to arc length).
+fn interval_deviations(sp: &Spline2, wp_knots: &[usize], waypoints: &[[f64; 2]], spacing: f64) -> Vec<f64> {
+    (0..waypoints.len() - 1)
+        .map(|i| {
+            let (a, b) = (waypoints[i], waypoints[i + 1]);
+            let mut worst = 0.0f64;
+            for k in wp_knots[i]..wp_knots[i + 1] {
+                let h = sp.t[k + 1] - sp.t[k];
+                let n = ((h / spacing).ceil() as usize).max(8);
+                for j in 1..n {
+                    worst = worst.max(segment_distance(sp.point(k, h * j as f64 / n as f64), a, b));
+                }
+            }
+            worst
+        })
+        .collect()
+}
+
+/// Heading change of the polyline at interior waypoint `k` \[rad\] in [0, pi] (0 at the ends).
+fn turn_angle(waypoints: &[[f64; 2]], k: usize) -> f64 {
+    if k == 0 || k + 1 >= waypoints.len() {
+        return 0.0;
+    }
+    let (a, b, c) = (waypoints[k - 1], waypoints[k], waypoints[k + 1]);
+    let (u, v) = ([b[0] - a[0], b[1] - a[1]], [c[0] - b[0], c[1] - b[1]]);
+    (u[0] * v[1] - u[1] * v[0]).atan2(u[0] * v[0] + u[1] * v[1]).abs()
+}
+
+/// Samples `coarse` at <= `max_len[i]` spacing within point interval i (every point is a
+/// sample, taken exactly), integrates the arc length of every sample and fits a natural spline
+/// with the arc lengths as knots. Returns the new spline, the theta of each point and the
+/// index of each point among the new spline's knots.
+fn refit_in_arc_length(coarse: &Spline2, points: &[[f64; 2]], max_len: &[f64]) -> (Spline2, Vec<f64>, Vec<usize>) {
+    let mut pts = vec![points[0]];
     let mut s = vec![0.0];
-    let mut wp_thetas = vec![0.0];
+    let mut pt_thetas = vec![0.0];
+    let mut pt_knots = vec![0];
     for i in 0..coarse.x.len() {
         let h = coarse.t[i + 1] - coarse.t[i];
         let n = ((h / max_len[i]).ceil() as usize).max(1);
@@ -485,11 +705,12 @@ fn refit_in_arc_length(coarse: &Spline2, waypoints: &[[f64; 2]], max_len: &[f64]
             let (u0, u1) = (du * j as f64, du * (j + 1) as f64);
             let next = s[s.len() - 1] + coarse.arc_length(i, u0, u1);
             s.push(next);
-            pts.push(if j + 1 == n { waypoints[i + 1] } else { coarse.point(i, u1) });
+            pts.push(if j + 1 == n { points[i + 1] } else { coarse.point(i, u1) });
         }
-        wp_thetas.push(s[s.len() - 1]);
+        pt_thetas.push(s[s.len() - 1]);
+        pt_knots.push(s.len() - 1);
     }
-    (Spline2::fit(s, &pts), wp_thetas)
+    (Spline2::fit(s, &pts), pt_thetas, pt_knots)
 }
 
 /// max |speed - 1| (16 samples per spline segment) within each waypoint interval.
