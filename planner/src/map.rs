@@ -27,6 +27,17 @@
 //! the world frame rotated by the origin's yaw. Unknown cells and everything outside the map
 //! are treated as obstacles by [`OccupancyGrid::is_occupied`] and by the distance transform
 //! (only cells inside the map are obstacle candidates, so a map should enclose the water).
+//!
+//! # Limits
+//! A grid has at most [`MAX_CELLS`] cells (16 million, e.g. 4000 x 4000: a 400 m square at
+//! 0.1 m or 800 m at 0.2 m). A grid keeps 17 bytes per cell (state, distance, nearest
+//! obstacle, depth) and building one peaks at about 45 bytes per cell (the two distance
+//! transforms' buffers), so the limit keeps a map under about 0.75 GB while it loads; an
+//! image's size is read from its header and checked before it is decoded. Without it a
+//! 10000 x 10000 image needed 4.1 GB and 90 s, and a larger one was killed by the kernel.
+//! The YAML `resolution` must lie in [`RESOLUTION_RANGE`] and the origin's x and y within
+//! [`MAX_ORIGIN`], its yaw within one turn. Unknown keys are errors (a misspelt `negate` would
+//! otherwise be ignored and the map read inverted).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -74,12 +85,26 @@ pub enum MapError {
         message: String,
     },
     /// The image could not be decoded.
-    #[error("{}: cannot read map image: {source}", path.display())]
+    #[error("{}:{line}: key `image`: cannot read map image {}: {source}", yaml.display(), path.display())]
     Image {
+        /// The YAML file.
+        yaml: PathBuf,
+        /// 1-based line of its `image` key.
+        line: usize,
         /// The image file.
         path: PathBuf,
         /// The decoder error.
         source: image::ImageError,
+    },
+    /// A key that the `map_server` format does not have.
+    #[error("{}:{line}: unknown key `{key}` (expected one of {})", path.display(), KEYS.join(", "))]
+    UnknownKey {
+        /// The YAML file.
+        path: PathBuf,
+        /// The key.
+        key: String,
+        /// 1-based line.
+        line: usize,
     },
     /// Invalid dimensions, resolution or origin.
     #[error("invalid occupancy grid: {0}")]
@@ -115,6 +140,15 @@ pub enum MapMode {
     Raw,
 }
 
+/// Most cells of a grid (see the module docs, "Limits").
+pub const MAX_CELLS: usize = 16_000_000;
+/// Accepted `resolution` of a map file \[m / cell\] (1 mm to 100 m).
+pub const RESOLUTION_RANGE: (f64, f64) = (1e-3, 100.0);
+/// Largest |x| and |y| of a map file's origin \[m\].
+pub const MAX_ORIGIN: f64 = 1e6;
+/// The keys of a `map_server` YAML file.
+const KEYS: [&str; 7] = ["image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode"];
+
 /// Sentinel in the nearest-obstacle map: the grid has no blocked cell.
 const NO_CELL: u32 = u32::MAX;
 /// "Infinite" squared distance in the distance transform (finite so that inf - inf cannot
@@ -146,7 +180,7 @@ impl OccupancyGrid {
             return Err(MapError::Invalid(format!("size {width} x {height} must be at least 1 x 1")));
         }
         if too_big(width, height) {
-            return Err(MapError::Invalid(format!("size {width} x {height} is too large")));
+            return Err(MapError::Invalid(format!("size {width} x {height} is too large: at most {MAX_CELLS} cells")));
         }
         if !(resolution.is_finite() && resolution > 0.0) {
             return Err(MapError::Invalid(format!("resolution {resolution} must be finite and > 0")));
@@ -189,8 +223,28 @@ impl OccupancyGrid {
             Some(dir) if Path::new(&meta.image).is_relative() => dir.join(&meta.image),
             _ => PathBuf::from(&meta.image),
         };
-        let img = image::open(&image_path).map_err(|source| MapError::Image { path: image_path.clone(), source })?;
+        let image_error = |source: image::ImageError| MapError::Image { yaml: path.to_path_buf(), line: meta.image_line, path: image_path.clone(), source };
+        let open = || -> Result<image::ImageReader<std::io::BufReader<std::fs::File>>, MapError> {
+            image::ImageReader::open(&image_path).and_then(|r| r.with_guessed_format()).map_err(|e| image_error(image::ImageError::IoError(e)))
+        };
+        // Size from the header first: a huge image is rejected before anything is allocated.
+        let (w, h) = open()?.into_dimensions().map_err(image_error)?;
+        if too_big(w as usize, h as usize) {
+            let cells = w as f64 * h as f64;
+            return Err(MapError::BadValue {
+                path: path.to_path_buf(),
+                key: "image".into(),
+                line: meta.image_line,
+                message: format!(
+                    "{} is {w} x {h} = {cells:.0} cells; at most {MAX_CELLS} are accepted (a grid needs about 45 bytes per cell while it is built: {:.1} GB)",
+                    image_path.display(),
+                    cells * 45e-9
+                ),
+            });
+        }
+        let img = open()?.decode().map_err(image_error)?;
         let rgba = img.to_rgba8();
+        drop(img);
         let (w, h) = (rgba.width() as usize, rgba.height() as usize);
         let mut cells = vec![CellState::Unknown; w * h];
         for (px, py, pixel) in rgba.enumerate_pixels() {
@@ -214,8 +268,9 @@ impl OccupancyGrid {
             let j = h - 1 - py as usize;
             cells[j * w + px as usize] = state;
         }
+        drop(rgba);
         Self::from_cells(w, h, meta.resolution, meta.origin, cells).map_err(|e| match e {
-            MapError::Invalid(message) => MapError::BadValue { path: path.to_path_buf(), key: "resolution/origin".into(), line: 0, message },
+            MapError::Invalid(message) => MapError::BadValue { path: path.to_path_buf(), key: "image".into(), line: meta.image_line, message },
             other => other,
         })
     }
@@ -384,9 +439,10 @@ impl OccupancyGrid {
     }
 }
 
-/// Whether width x height overflows or does not fit the u32 cell indices.
+/// Whether width x height is more than [`MAX_CELLS`] (which also keeps the cell indices
+/// below the u32 sentinel).
 fn too_big(width: usize, height: usize) -> bool {
-    width.checked_mul(height).map_or(true, |n| n >= NO_CELL as usize)
+    width.checked_mul(height).map_or(true, |n| n > MAX_CELLS)
 }
 
 fn classify_occupancy(p: f64, occupied_thresh: f64, free_thresh: f64) -> CellState {
@@ -483,6 +539,7 @@ fn lower_envelope(f: &[f64], d: &mut [f64], arg: &mut [usize], v: &mut [usize], 
 /// The parsed YAML keys.
 struct MapYaml {
     image: String,
+    image_line: usize,
     resolution: f64,
     origin: [f64; 3],
     negate: bool,
@@ -504,6 +561,9 @@ impl MapYaml {
                 return Err(MapError::Syntax { path: path.to_path_buf(), line: line_no, message: format!("expected `key: value`, got `{line}`") });
             };
             let key = key.trim().to_string();
+            if !KEYS.contains(&key.as_str()) {
+                return Err(MapError::UnknownKey { path: path.to_path_buf(), key, line: line_no });
+            }
             if entries.iter().any(|(k, _, _)| *k == key) {
                 return Err(MapError::Syntax { path: path.to_path_buf(), line: line_no, message: format!("duplicate key `{key}`") });
             }
@@ -525,12 +585,16 @@ impl MapYaml {
             return Err(bad("image", image_line, "empty file name".into()));
         }
         let resolution = number("resolution", None)?;
-        if resolution <= 0.0 {
+        let (lo, hi) = RESOLUTION_RANGE;
+        if !(lo..=hi).contains(&resolution) {
             let line = get("resolution").map_or(0, |(_, l)| l);
-            return Err(bad("resolution", line, format!("{resolution} must be > 0")));
+            return Err(bad("resolution", line, format!("{resolution} m per cell: expected a number in [{lo}, {hi}]")));
         }
         let (origin_text, origin_line) = get("origin").ok_or(MapError::MissingKey { path: path.to_path_buf(), key: "origin" })?;
-        let origin = parse_triple(origin_text).ok_or_else(|| bad("origin", origin_line, format!("expected `[x, y, yaw]` with finite numbers, got `{origin_text}`")))?;
+        let origin = parse_triple(origin_text).map_err(|m| bad("origin", origin_line, format!("expected `[x, y, yaw]`: {m}, got `{origin_text}`")))?;
+        if !(origin[0].abs() <= MAX_ORIGIN && origin[1].abs() <= MAX_ORIGIN && origin[2].abs() <= 2.0 * std::f64::consts::PI) {
+            return Err(bad("origin", origin_line, format!("expected |x|, |y| <= {MAX_ORIGIN} m and |yaw| <= 2 pi, got `{origin_text}`")));
+        }
         let negate = match get("negate") {
             None => false,
             Some(("0", _)) | Some(("false", _)) => false,
@@ -549,7 +613,7 @@ impl MapYaml {
             Some(("raw", _)) => MapMode::Raw,
             Some((v, line)) => return Err(bad("mode", line, format!("expected trinary, scale or raw, got `{v}`"))),
         };
-        Ok(Self { image: image.to_string(), resolution, origin, negate, occupied_thresh, free_thresh, mode })
+        Ok(Self { image: image.to_string(), image_line, resolution, origin, negate, occupied_thresh, free_thresh, mode })
     }
 }
 
@@ -575,11 +639,16 @@ fn unquote(v: &str) -> &str {
     }
 }
 
-fn parse_triple(v: &str) -> Option<[f64; 3]> {
-    let inner = v.trim().strip_prefix('[')?.strip_suffix(']')?;
-    let parts: Vec<f64> = inner.split(',').map(|p| p.trim().parse::<f64>()).collect::<Result<_, _>>().ok()?;
-    match parts.as_slice() {
-        [x, y, yaw] if x.is_finite() && y.is_finite() && yaw.is_finite() => Some([*x, *y, *yaw]),
-        _ => None,
+/// `[x, y, yaw]`: exactly three finite numbers in brackets.
+fn parse_triple(v: &str) -> Result<[f64; 3], String> {
+    let inner = v.trim().strip_prefix('[').and_then(|r| r.strip_suffix(']')).ok_or("not a bracketed list")?;
+    let parts: Vec<&str> = inner.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        return Err(format!("{} elements instead of 3", parts.len()));
     }
+    let mut out = [0.0; 3];
+    for (o, p) in out.iter_mut().zip(&parts) {
+        *o = p.parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| format!("`{p}` is not a finite number"))?;
+    }
+    Ok(out)
 }
