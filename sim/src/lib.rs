@@ -11,12 +11,14 @@
 //! * [`eval`] — runs methods x scenarios x seeds in parallel and writes `report.md`,
 //!   `metrics.json`, run files and [`plot`] figures; [`methods`] is the registry of the
 //!   compared planners by name;
+//! * [`limits`] — the accepted range of every numeric input and the one range check;
 //! * [`rng`] and [`stats`] — the one seeded RNG and the one statistics module of the project's
 //!   applications.
 #![deny(missing_docs)]
 
 pub mod canal_maps;
 pub mod eval;
+pub mod limits;
 pub mod methods;
 pub mod metrics;
 pub mod plot;

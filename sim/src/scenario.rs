@@ -11,12 +11,64 @@ use std::sync::{Arc, Mutex, OnceLock};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use canal_planner::map::OccupancyGrid;
+use crate::limits::{self, Lower, RangeError};
 use crate::rng::{hash_str, SimRng};
 use crate::simulator::{ControlledSpec, Disturbances, Motion, SimSettings, SimSetup, SimVessel};
-use crate::traffic::{generate_human_like, HumanLikeParams, Interpolation, Track, TrackPoint};
+use crate::traffic::{generate_human_like, HumanLikeParams, Interpolation, Track, TrackError, TrackPoint};
+use canal_planner::map::OccupancyGrid;
+use canal_planner::path::ReferencePath;
 use canal_planner::vessel::{self, State};
 use canal_planner::world::VesselKind;
+
+/// Deserializers for fixed-length number arrays that reject arrays of the wrong length.
+/// (`[f64; N]` alone accepts a longer TOML array and drops the extra elements.)
+pub(crate) mod exact_len {
+    use serde::de::{Deserialize, Deserializer, Error, IgnoredAny, SeqAccess, Visitor};
+    use std::fmt;
+
+    /// `[f64; N]` read from an array of exactly N numbers.
+    #[derive(Debug, Clone, Copy)]
+    pub(crate) struct Exact<const N: usize>(pub(crate) [f64; N]);
+
+    struct ExactVisitor<const N: usize>;
+
+    impl<'de, const N: usize> Visitor<'de> for ExactVisitor<N> {
+        type Value = Exact<N>;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            write!(f, "an array of exactly {N} numbers")
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Exact<N>, A::Error> {
+            let mut out = [0.0; N];
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = seq.next_element::<f64>()?.ok_or_else(|| A::Error::invalid_length(i, &self))?;
+            }
+            let mut extra = 0;
+            while seq.next_element::<IgnoredAny>()?.is_some() {
+                extra += 1;
+            }
+            if extra > 0 {
+                return Err(A::Error::invalid_length(N + extra, &self));
+            }
+            Ok(Exact(out))
+        }
+    }
+
+    impl<'de, const N: usize> Deserialize<'de> for Exact<N> {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            d.deserialize_seq(ExactVisitor::<N>)
+        }
+    }
+
+    /// `#[serde(deserialize_with)]` for a `[f64; N]` field.
+    pub(crate) fn array<'de, D: Deserializer<'de>, const N: usize>(d: D) -> Result<[f64; N], D::Error> {
+        Exact::<N>::deserialize(d).map(|e| e.0)
+    }
+
+    /// `#[serde(deserialize_with)]` for a `Vec<[f64; N]>` field.
+    pub(crate) fn vec_of_arrays<'de, D: Deserializer<'de>, const N: usize>(d: D) -> Result<Vec<[f64; N]>, D::Error> {
+        Vec::<Exact<N>>::deserialize(d).map(|v| v.into_iter().map(|e| e.0).collect())
+    }
+}
 
 /// Scenario loading errors.
 #[derive(Debug, Error)]
@@ -92,6 +144,7 @@ pub struct EgoSpec {
     /// Start.
     pub start: StartSpec,
     /// Global path [[x, y], ...].
+    #[serde(deserialize_with = "exact_len::vec_of_arrays")]
     pub waypoints: Vec<[f64; 2]>,
     /// u_ref [m/s].
     pub reference_speed: f64,
@@ -108,6 +161,7 @@ pub struct RecordedSpec {
     #[serde(default)]
     pub interpolation: Interpolation,
     /// Reports [t, x, y, heading].
+    #[serde(deserialize_with = "exact_len::vec_of_arrays")]
     pub points: Vec<[f64; 4]>,
 }
 
@@ -118,6 +172,7 @@ pub struct ControlledVesselSpec {
     /// Start.
     pub start: StartSpec,
     /// Global path.
+    #[serde(deserialize_with = "exact_len::vec_of_arrays")]
     pub waypoints: Vec<[f64; 2]>,
     /// u_ref [m/s].
     pub reference_speed: f64,
@@ -265,6 +320,9 @@ fn table_at(text: &str, offset: usize) -> Option<String> {
         }
         pos += l.len();
         let t = l.trim_start();
+        if !is_table_header(t) {
+            continue;
+        }
         if let Some(rest) = t.strip_prefix("[[") {
             let name = rest.split("]]").next().unwrap_or("").trim().to_string();
             let c = counts.entry(name.clone()).or_insert(0);
@@ -283,15 +341,30 @@ fn table_at(text: &str, offset: usize) -> Option<String> {
     current
 }
 
+/// Whether a (left-trimmed) line is a `[table]` or `[[array]]` header, not the element line
+/// `[1.0, 2.0],` of a multi-line array.
+fn is_table_header(t: &str) -> bool {
+    let rest = t.strip_prefix("[[").or_else(|| t.strip_prefix('['));
+    rest.is_some_and(|r| r.trim_start().starts_with(|c: char| c.is_alphabetic() || c == '_' || c == '"'))
+}
+
 /// Best-effort dotted key at a byte offset: the enclosing table plus the keys of the line up
-/// to the offset (inline tables `k = { a = ... }` give "k.a").
+/// to the offset (inline tables `k = { a = ... }` give "k.a"; an element of an array, also of
+/// one that spans several lines, gives the array's key).
 fn key_at(text: &str, offset: usize) -> Option<String> {
+    /// What encloses the offset on its line: an inline table (and whether it pushed a key) or
+    /// an array.
+    enum Ctx {
+        Table(bool),
+        Array,
+    }
     let offset = offset.min(text.len());
     let line_start = text[..offset].rfind('\n').map_or(0, |p| p + 1);
     let upto = &text[line_start..offset];
     let table = table_at(text, line_start.saturating_sub(1).max(0));
     let table = if line_start == 0 { None } else { table };
     let mut stack: Vec<String> = Vec::new();
+    let mut ctx: Vec<Ctx> = Vec::new();
     let (mut ident, mut pending): (String, Option<String>) = (String::new(), None);
     let mut in_str = false;
     for c in upto.chars() {
@@ -306,24 +379,35 @@ fn key_at(text: &str, offset: usize) -> Option<String> {
             '#' => break,
             '=' => pending = Some(std::mem::take(&mut ident)),
             '{' => {
-                if let Some(p) = pending.take() {
-                    stack.push(p);
-                }
+                let key = pending.take();
+                ctx.push(Ctx::Table(key.is_some()));
+                stack.extend(key);
+                ident.clear();
             }
             '}' => {
-                stack.pop();
+                if let Some(Ctx::Table(true)) = ctx.pop() {
+                    stack.pop();
+                }
+                pending = None;
             }
-            ',' => {
+            '[' => ctx.push(Ctx::Array),
+            ']' => {
+                ctx.pop();
+            }
+            // A comma ends a key = value pair of an inline table; inside an array the
+            // array's key stays.
+            ',' if !matches!(ctx.last(), Some(Ctx::Array)) => {
                 pending = None;
                 ident.clear();
             }
-            // Only collect a key while no `=` is pending (values are skipped).
-            c if pending.is_none() && (c.is_alphanumeric() || c == '_' || c == '-') => ident.push(c),
+            // Only collect a key while no `=` is pending and outside arrays (values are skipped).
+            c if pending.is_none() && !matches!(ctx.last(), Some(Ctx::Array)) && (c.is_alphanumeric() || c == '_' || c == '-') => ident.push(c),
             _ => {}
         }
     }
-    if pending.is_none() && !ident.is_empty() && !upto.contains('=') {
-        pending = Some(ident);
+    if pending.is_none() && stack.is_empty() && !upto.contains('=') {
+        // An element line of a multi-line array: the key of the array still open at `offset`.
+        pending = open_array_key(text, line_start, offset).or_else(|| (!ident.is_empty() && !upto.trim_start().starts_with('[')).then_some(ident));
     }
     let mut parts: Vec<String> = table.into_iter().collect();
     parts.extend(stack);
@@ -333,8 +417,44 @@ fn key_at(text: &str, offset: usize) -> Option<String> {
     (!parts.is_empty()).then(|| parts.join("."))
 }
 
+/// The key of a `key = [` whose array is still open at `offset`, looking back from the line
+/// that starts at `line_start` to the nearest earlier line with a `=` (stopping at table headers).
+fn open_array_key(text: &str, line_start: usize, offset: usize) -> Option<String> {
+    let mut end = line_start;
+    while end > 0 {
+        let start = text[..end - 1].rfind('\n').map_or(0, |p| p + 1);
+        let line = &text[start..end - 1];
+        let t = line.trim_start();
+        if is_table_header(t) {
+            return None;
+        }
+        let code = t.split('#').next().unwrap_or("");
+        if let Some(eq) = code.find('=') {
+            let depth = text[start + (line.len() - t.len()) + eq..offset]
+                .lines()
+                .map(|l| l.split('#').next().unwrap_or(""))
+                .flat_map(|l| l.chars())
+                .fold(0i64, |d, c| match c {
+                    '[' => d + 1,
+                    ']' => d - 1,
+                    _ => d,
+                });
+            let key = code[..eq].trim().trim_matches('"').to_string();
+            return (depth > 0 && !key.is_empty()).then_some(key);
+        }
+        end = start;
+    }
+    None
+}
+
 fn parse_error(file: &str, text: &str, e: toml::de::Error) -> ScenarioError {
-    let message = e.message().to_string();
+    // The parser's messages can span lines ("invalid string\nexpected ...") and are empty
+    // for a value cut off at the end of the file.
+    let mut message = e.message().trim().lines().map(str::trim).collect::<Vec<_>>().join("; ");
+    if message.is_empty() {
+        let at_end = e.span().is_none_or(|sp| sp.start >= text.trim_end().len());
+        message = if at_end { "unexpected end of the file: a value is missing".into() } else { "invalid TOML here".into() };
+    }
     let (line, column, span_key) = match e.span() {
         Some(span) => {
             let (l, c) = line_col(text, span.start);
@@ -385,29 +505,24 @@ impl Scenario {
     pub fn from_toml(text: &str, file: &str, base_dir: &Path) -> Result<Self, ScenarioError> {
         let spec: ScenarioFile = toml::from_str(text).map_err(|e| parse_error(file, text, e))?;
         let invalid = |key: String, message: &str| ScenarioError::Invalid { file: file.to_string(), key, message: message.to_string() };
+        let range = |e: RangeError| ScenarioError::Invalid { file: file.to_string(), key: e.key.clone(), message: e.to_string() };
         if spec.name.trim().is_empty() {
             return Err(invalid("name".into(), "must not be empty"));
         }
-        if !(spec.duration > 0.0 && spec.duration.is_finite()) {
-            return Err(invalid("duration".into(), "expected a positive number of seconds"));
-        }
-        if !(spec.goal_tolerance > 0.0 && spec.goal_tolerance.is_finite()) {
-            return Err(invalid("goal_tolerance".into(), "expected a positive distance in metres"));
-        }
+        limits::check_duration("duration", spec.duration).map_err(range)?;
+        limits::check("goal_tolerance", spec.goal_tolerance, Lower::Exclusive(0.0), limits::MAX_GOAL_TOLERANCE, "m").map_err(range)?;
+        check_start(&spec.ego.start, "ego.start").map_err(range)?;
+        check_reference_speed(spec.ego.reference_speed, "ego.reference_speed").map_err(range)?;
         check_path(&spec.ego.waypoints, "ego.waypoints", &invalid)?;
-        check_start(&spec.ego.start, "ego.start", &invalid)?;
-        if !(spec.ego.reference_speed > 0.0 && spec.ego.reference_speed.is_finite()) {
-            return Err(invalid("ego.reference_speed".into(), "expected a positive speed in m/s"));
-        }
-        spec.disturbances.validate().map_err(|e| invalid("disturbances".into(), &e.to_string()))?;
+        spec.disturbances.check_ranges().map_err(range)?;
         let v = &spec.variation;
-        for (k, x) in [("start_time_shift", v.start_time_shift), ("position_shift", v.position_shift)] {
-            if !(x >= 0.0 && x.is_finite()) {
-                return Err(invalid(format!("variation.{k}"), "expected a non-negative number"));
-            }
-        }
+        limits::check("variation.start_time_shift", v.start_time_shift, Lower::Inclusive(0.0), limits::MAX_TIME_SHIFT, "s").map_err(range)?;
+        limits::check("variation.position_shift", v.position_shift, Lower::Inclusive(0.0), limits::MAX_POSITION_SHIFT, "m").map_err(range)?;
         if !(v.speed_scale >= 0.0 && v.speed_scale < 1.0) {
             return Err(invalid("variation.speed_scale".into(), "expected a fraction in [0, 1)"));
+        }
+        if spec.vessels.len() > limits::MAX_OTHER_VESSELS {
+            return Err(invalid("vessels".into(), &format!("{} vessels: at most {} are accepted", spec.vessels.len(), limits::MAX_OTHER_VESSELS)));
         }
         let mut others = Vec::new();
         for (i, vs) in spec.vessels.iter().enumerate() {
@@ -416,27 +531,32 @@ impl Scenario {
             if n != 1 {
                 return Err(invalid(format!("vessels[{i}]"), "expected exactly one of `recorded`, `generated`, `controlled`"));
             }
-            let size = |key: &str, v: Option<f64>| -> Result<f64, ScenarioError> {
+            let size = |key: &str, v: Option<f64>, max: f64| -> Result<f64, ScenarioError> {
                 match v {
-                    Some(x) if x > 0.0 && x.is_finite() => Ok(x),
-                    Some(_) => Err(invalid(k(key), "expected a positive size in metres")),
+                    Some(x) => limits::check(&k(key), x, Lower::Exclusive(0.0), max, "m").map_err(range),
                     None => Err(invalid(k(key), "missing: recorded and generated vessels need `length` and `width`")),
                 }
             };
+            let track_error = |table: &str, e: TrackError| match e {
+                TrackError::Range(r) => ScenarioError::Invalid { file: file.to_string(), key: k(&format!("{table}.{}", r.key)), message: r.to_string() },
+                TrackError::BadParameter(p, m) => invalid(k(&format!("{table}.{p}")), &m),
+                other if table == "recorded" => invalid(k("recorded.points"), &other.to_string()),
+                other => invalid(k(table), &other.to_string()),
+            };
             let other = if let Some(rec) = &vs.recorded {
+                let (length, width) = (size("length", vs.length, limits::MAX_VESSEL_LENGTH)?, size("width", vs.width, limits::MAX_VESSEL_WIDTH)?);
                 let points = rec.points.iter().map(|p| TrackPoint { t: p[0], x: p[1], y: p[2], heading: p[3] }).collect();
-                let track = Track::new(points, rec.interpolation).map_err(|e| invalid(k("recorded.points"), &e.to_string()))?;
-                OtherVessel { name: vs.name.clone(), kind: vs.kind, length: size("length", vs.length)?, width: size("width", vs.width)?, motion: OtherMotion::Track(track) }
+                let track = Track::new(points, rec.interpolation).map_err(|e| track_error("recorded", e))?;
+                OtherVessel { name: vs.name.clone(), kind: vs.kind, length, width, motion: OtherMotion::Track(track) }
             } else if let Some(gen) = &vs.generated {
-                let track = generate_human_like(gen).map_err(|e| invalid(k("generated"), &e.to_string()))?;
-                OtherVessel { name: vs.name.clone(), kind: vs.kind, length: size("length", vs.length)?, width: size("width", vs.width)?, motion: OtherMotion::Track(track) }
+                let (length, width) = (size("length", vs.length, limits::MAX_VESSEL_LENGTH)?, size("width", vs.width, limits::MAX_VESSEL_WIDTH)?);
+                let track = generate_human_like(gen).map_err(|e| track_error("generated", e))?;
+                OtherVessel { name: vs.name.clone(), kind: vs.kind, length, width, motion: OtherMotion::Track(track) }
             } else {
                 let c = vs.controlled.as_ref().ok_or_else(|| invalid(format!("vessels[{i}]"), "internal: no motion"))?;
+                check_start(&c.start, &k("controlled.start")).map_err(range)?;
+                check_reference_speed(c.reference_speed, &k("controlled.reference_speed")).map_err(range)?;
                 check_path(&c.waypoints, &k("controlled.waypoints"), &invalid)?;
-                check_start(&c.start, &k("controlled.start"), &invalid)?;
-                if !(c.reference_speed > 0.0 && c.reference_speed.is_finite()) {
-                    return Err(invalid(k("controlled.reference_speed"), "expected a positive speed in m/s"));
-                }
                 for (key, given, roboat) in [("length", vs.length, vessel::LENGTH), ("width", vs.width, vessel::WIDTH)] {
                     if let Some(g) = given {
                         if (g - roboat).abs() > 1e-9 {
@@ -460,6 +580,29 @@ impl Scenario {
         } else {
             base_dir.join(&spec.map).display().to_string()
         };
+        // Starts and goals must be on open water: load the map now rather than at the first run.
+        let map = load_map_cached(&map_source).map_err(|message| ScenarioError::Map { file: file.to_string(), message })?;
+        let water = |p: [f64; 2], key: String, what: &str| check_in_water(&map, &spec.map, p, what).map_err(|m| invalid(key, &m));
+        let ego = &spec.ego;
+        water([ego.start.x, ego.start.y], "ego.start".into(), "the start")?;
+        let last = ego.waypoints.len() - 1;
+        water(ego.waypoints[last], format!("ego.waypoints[{last}]"), "the goal (the last waypoint)")?;
+        for (i, vs) in spec.vessels.iter().enumerate() {
+            if let Some(c) = &vs.controlled {
+                let last = c.waypoints.len() - 1;
+                water([c.start.x, c.start.y], format!("vessels[{i}].controlled.start"), "the start")?;
+                water(c.waypoints[last], format!("vessels[{i}].controlled.waypoints[{last}]"), "the goal (the last waypoint)")?;
+                // The variation shifts a controlled start across its heading by up to +-position_shift.
+                let dl = spec.variation.position_shift;
+                if dl > 0.0 {
+                    let (s, co) = c.start.heading.sin_cos();
+                    for sign in [-1.0, 1.0] {
+                        let p = [c.start.x - sign * dl * s, c.start.y + sign * dl * co];
+                        water(p, "variation.position_shift".into(), &format!("the start of vessels[{i}] shifted by {} m", sign * dl))?;
+                    }
+                }
+            }
+        }
         Ok(Self { file: file.to_string(), spec, map_source, others })
     }
 
@@ -557,6 +700,8 @@ impl Scenario {
     }
 }
 
+/// At least two waypoints with coordinates in range, from which a followable reference path
+/// (the one the planners build) can be made: within the path's bound of the polyline, no cusp.
 fn check_path(w: &[[f64; 2]], key: &str, invalid: &dyn Fn(String, &str) -> ScenarioError) -> Result<(), ScenarioError> {
     if w.len() < 2 {
         return Err(invalid(key.into(), "expected at least 2 waypoints [[x, y], ...]"));
@@ -564,17 +709,47 @@ fn check_path(w: &[[f64; 2]], key: &str, invalid: &dyn Fn(String, &str) -> Scena
     if w.iter().flatten().any(|v| !finite(*v)) {
         return Err(invalid(key.into(), "waypoints must be finite"));
     }
+    for (i, p) in w.iter().enumerate() {
+        for (c, v) in p.iter().enumerate() {
+            limits::check_magnitude(&format!("{key}[{i}][{c}]"), *v, limits::MAX_COORDINATE, "m").map_err(|e| invalid(e.key.clone(), &e.to_string()))?;
+        }
+    }
     if w.windows(2).any(|p| (p[0][0] - p[1][0]).hypot(p[0][1] - p[1][1]) < 1e-6) {
         return Err(invalid(key.into(), "consecutive waypoints must differ"));
     }
+    ReferencePath::from_waypoints(w).map_err(|e| invalid(key.into(), &format!("no reference path can follow these waypoints: {e}")))?;
     Ok(())
 }
 
-fn check_start(s: &StartSpec, key: &str, invalid: &dyn Fn(String, &str) -> ScenarioError) -> Result<(), ScenarioError> {
-    if ![s.x, s.y, s.heading, s.speed].iter().all(|v| finite(*v)) {
-        return Err(invalid(key.into(), "x, y, heading and speed must be finite numbers"));
-    }
+fn check_start(s: &StartSpec, key: &str) -> Result<(), RangeError> {
+    limits::check_magnitude(&format!("{key}.x"), s.x, limits::MAX_COORDINATE, "m")?;
+    limits::check_magnitude(&format!("{key}.y"), s.y, limits::MAX_COORDINATE, "m")?;
+    limits::check_magnitude(&format!("{key}.heading"), s.heading, limits::MAX_HEADING, "rad")?;
+    limits::check_magnitude(&format!("{key}.speed"), s.speed, limits::ROBOAT_TOP_SPEED, "m/s (the Roboat's top speed)")?;
     Ok(())
+}
+
+fn check_reference_speed(v: f64, key: &str) -> Result<f64, RangeError> {
+    limits::check(key, v, Lower::Exclusive(0.0), limits::ROBOAT_TOP_SPEED, "m/s (the Roboat's top speed)")
+}
+
+/// `Err(why)` unless world point `p` is on a free cell of `map` (named `source` in the message).
+fn check_in_water(map: &OccupancyGrid, source: &str, p: [f64; 2], what: &str) -> Result<(), String> {
+    let [x, y] = p;
+    match map.world_to_cell(x, y) {
+        None => {
+            let (w, h) = (map.width() as f64 * map.resolution(), map.height() as f64 * map.resolution());
+            let o = map.origin();
+            Err(format!("{what} ({x}, {y}) is outside the map `{source}` ({w} x {h} m from its origin ({}, {}))", o[0], o[1]))
+        }
+        Some((i, j)) => match map.cell_state(i, j) {
+            Some(canal_planner::map::CellState::Free) => Ok(()),
+            state => {
+                let why = if state == Some(canal_planner::map::CellState::Unknown) { "an unknown cell" } else { "an occupied cell (a quay, the bank or a moored boat)" };
+                Err(format!("{what} ({x}, {y}) is not on open water of the map `{source}`: it is on {why}"))
+            }
+        },
+    }
 }
 
 fn map_cache() -> &'static Mutex<HashMap<String, Arc<OccupancyGrid>>> {

@@ -27,6 +27,7 @@ use canal_planner::vessel::{self, Input, State};
 use canal_planner::world::{ObservedVessel, ThrustCommand, VesselKind};
 pub use canal_planner::{CommandSource, ComputeModel, ControlOutput, ControlStatus, Controller, PlanWork, ScenarioContext};
 
+use crate::limits::{self, Lower, RangeError};
 use crate::rng::SimRng;
 use crate::traffic::Track;
 
@@ -49,7 +50,7 @@ pub type ControllerFactory = dyn Fn(&ScenarioContext) -> Result<Box<dyn Controll
 #[serde(deny_unknown_fields)]
 pub struct WindDisturbance {
     /// Mean world-frame force [N] (x, y).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::scenario::exact_len::array")]
     pub mean_force: [f64; 2],
     /// Stationary standard deviation per axis [N].
     #[serde(default)]
@@ -86,7 +87,7 @@ pub struct MeasurementNoise {
 #[serde(deny_unknown_fields)]
 pub struct Disturbances {
     /// Constant water current, world frame [m/s].
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::scenario::exact_len::array")]
     pub current: [f64; 2],
     /// Wind-like force.
     #[serde(default)]
@@ -99,29 +100,68 @@ pub struct Disturbances {
     pub thrust_saturation: Option<f64>,
 }
 
-impl Disturbances {
-    /// Check signs and finiteness.
+impl WindDisturbance {
+    /// Checks every field against its range in [`crate::limits`]; `prefix` is the dotted key
+    /// of this table (e.g. `disturbances.wind`) for the error.
+    pub fn check_ranges(&self, prefix: &str) -> Result<(), RangeError> {
+        for (i, f) in self.mean_force.iter().enumerate() {
+            limits::check_magnitude(&format!("{prefix}.mean_force[{i}]"), *f, limits::MAX_WIND_FORCE, "N")?;
+        }
+        limits::check(&format!("{prefix}.std"), self.std, Lower::Inclusive(0.0), limits::MAX_WIND_FORCE, "N")?;
+        limits::check(&format!("{prefix}.time_constant"), self.time_constant, Lower::Inclusive(limits::MIN_WIND_TIME_CONSTANT), limits::MAX_TIME_CONSTANT, "s")?;
+        Ok(())
+    }
+
+    /// [`Self::check_ranges`] as a [`SimError`].
     pub fn validate(&self) -> Result<(), SimError> {
-        let bad = |m: &str| Err(SimError::InvalidSetup(m.to_string()));
-        if self.current.iter().any(|c| !c.is_finite()) {
-            return bad("disturbances.current must be finite");
-        }
-        if let Some(w) = &self.wind {
-            if w.mean_force.iter().any(|c| !c.is_finite()) || !(w.std >= 0.0) || !(w.time_constant > 0.0) {
-                return bad("disturbances.wind: mean_force finite, std >= 0, time_constant > 0");
-            }
-        }
-        if let Some(n) = &self.noise {
-            if [n.position_std, n.heading_std, n.velocity_std, n.yaw_rate_std].iter().any(|s| !(*s >= 0.0 && s.is_finite())) {
-                return bad("disturbances.noise: standard deviations must be >= 0");
-            }
-        }
-        if let Some(f) = self.thrust_saturation {
-            if !(f > 0.0 && f.is_finite()) {
-                return bad("disturbances.thrust_saturation must be > 0");
-            }
+        self.check_ranges("disturbances.wind").map_err(SimError::from)
+    }
+}
+
+impl MeasurementNoise {
+    /// Checks every standard deviation against its range in [`crate::limits`]; `prefix` is the
+    /// dotted key of this table for the error.
+    pub fn check_ranges(&self, prefix: &str) -> Result<(), RangeError> {
+        for (key, v, max, unit) in [
+            ("position_std", self.position_std, limits::MAX_POSITION_NOISE, "m"),
+            ("heading_std", self.heading_std, limits::MAX_HEADING_NOISE, "rad"),
+            ("velocity_std", self.velocity_std, limits::MAX_VELOCITY_NOISE, "m/s"),
+            ("yaw_rate_std", self.yaw_rate_std, limits::MAX_YAW_RATE_NOISE, "rad/s"),
+        ] {
+            limits::check(&format!("{prefix}.{key}"), v, Lower::Inclusive(0.0), max, unit)?;
         }
         Ok(())
+    }
+
+    /// [`Self::check_ranges`] as a [`SimError`].
+    pub fn validate(&self) -> Result<(), SimError> {
+        self.check_ranges("disturbances.noise").map_err(SimError::from)
+    }
+}
+
+impl Disturbances {
+    /// Checks every value against its range in [`crate::limits`], naming it by its key under
+    /// `disturbances`.
+    pub fn check_ranges(&self) -> Result<(), RangeError> {
+        for (i, c) in self.current.iter().enumerate() {
+            limits::check_magnitude(&format!("disturbances.current[{i}]"), *c, limits::MAX_CURRENT, "m/s")?;
+        }
+        limits::check("disturbances.current", self.current[0].hypot(self.current[1]), Lower::Inclusive(0.0), limits::MAX_CURRENT, "m/s (the current's speed)")?;
+        if let Some(w) = &self.wind {
+            w.check_ranges("disturbances.wind")?;
+        }
+        if let Some(n) = &self.noise {
+            n.check_ranges("disturbances.noise")?;
+        }
+        if let Some(f) = self.thrust_saturation {
+            limits::check("disturbances.thrust_saturation", f, Lower::Exclusive(0.0), vessel::F_MAX, "N (the Roboat's thrusters give at most 6 N)")?;
+        }
+        Ok(())
+    }
+
+    /// [`Self::check_ranges`] as a [`SimError`].
+    pub fn validate(&self) -> Result<(), SimError> {
+        self.check_ranges().map_err(SimError::from)
     }
 }
 
@@ -144,14 +184,27 @@ impl Default for SimSettings {
 }
 
 impl SimSettings {
-    /// Number of plant steps per control period, if the settings are valid.
+    /// Checks the ranges: control period in (0, 10] s, plant step in (0, control period]
+    /// dividing it into at most 1000 steps, CPU slowdown finite and >= 1.
+    pub fn validate(&self) -> Result<(), SimError> {
+        self.substeps().map(|_| ())
+    }
+
+    /// Number of plant steps per control period, if the settings are valid (see
+    /// [`Self::validate`]).
     pub fn substeps(&self) -> Result<usize, SimError> {
-        if !(self.control_period > 0.0 && self.plant_step > 0.0 && self.plant_step <= self.control_period) {
-            return Err(SimError::InvalidSetup("control_period and plant_step must be > 0 with plant_step <= control_period".into()));
-        }
+        limits::check("control_period", self.control_period, Lower::Exclusive(0.0), limits::MAX_CONTROL_PERIOD, "s")?;
+        limits::check("plant_step", self.plant_step, Lower::Exclusive(0.0), self.control_period, "s (at most the control period)")?;
         let n = (self.control_period / self.plant_step).round();
         if ((n * self.plant_step) - self.control_period).abs() > 1e-9 {
             return Err(SimError::InvalidSetup("plant_step must divide control_period".into()));
+        }
+        if n > limits::MAX_SUBSTEPS as f64 {
+            return Err(SimError::InvalidSetup(format!("{n} plant steps per control period: at most {}", limits::MAX_SUBSTEPS)));
+        }
+        let slowdown = self.compute.cpu_slowdown;
+        if !(slowdown.is_finite() && slowdown >= 1.0) {
+            return Err(SimError::InvalidSetup(format!("compute.cpu_slowdown = {slowdown}: expected a finite number >= 1")));
         }
         Ok(n as usize)
     }
@@ -231,6 +284,12 @@ pub enum SimError {
     /// No factory for a method.
     #[error("no controller registered for method `{0}`")]
     UnknownMethod(String),
+}
+
+impl From<RangeError> for SimError {
+    fn from(e: RangeError) -> Self {
+        SimError::InvalidSetup(format!("`{}` = {}", e.key, e))
+    }
 }
 
 /// Static description of a vessel in a run file.
@@ -376,9 +435,7 @@ pub fn simulate(
 ) -> Result<RunRecord, SimError> {
     let substeps = setup.settings.substeps()?;
     setup.disturbances.validate()?;
-    if !(setup.duration > 0.0 && setup.duration.is_finite()) {
-        return Err(SimError::InvalidSetup("duration must be > 0".into()));
-    }
+    limits::check_duration("duration", setup.duration)?;
     if !matches!(setup.vessels.first().map(|v| &v.motion), Some(Motion::Controlled(_))) {
         return Err(SimError::InvalidSetup("vessel 0 (the ego) must be controlled".into()));
     }

@@ -13,6 +13,7 @@ use thiserror::Error;
 
 use canal_planner::geometry::wrap_angle;
 
+use crate::limits::{self, Lower, RangeError};
 use crate::rng::SimRng;
 
 /// One time-stamped report of a recorded track.
@@ -69,6 +70,20 @@ pub enum TrackError {
     /// Invalid generator parameter.
     #[error("invalid track generator parameter `{0}`: {1}")]
     BadParameter(&'static str, String),
+    /// More than [`limits::MAX_TRACK_POINTS`] reports.
+    #[error("a track takes at most {max} points, got {0}", max = limits::MAX_TRACK_POINTS)]
+    TooManyPoints(usize),
+    /// Between two reports the vessel would move faster than [`limits::MAX_TRACK_SPEED`].
+    #[error("between points {prev} and {index} the vessel moves at {speed:.1} m/s (at most {max} m/s): check the units of t, x and y", prev = index - 1, max = limits::MAX_TRACK_SPEED)]
+    TooFast {
+        /// The later of the two points.
+        index: usize,
+        /// Their distance over their time difference \[m/s\].
+        speed: f64,
+    },
+    /// A number outside its range; the key is relative to the track or generator table.
+    #[error("`{key}`: {err}", key = .0.key, err = .0)]
+    Range(#[from] RangeError),
 }
 
 /// A recorded track, replayed with interpolation.
@@ -84,12 +99,25 @@ impl Track {
         if points.len() < 2 {
             return Err(TrackError::TooFewPoints(points.len()));
         }
+        if points.len() > limits::MAX_TRACK_POINTS {
+            return Err(TrackError::TooManyPoints(points.len()));
+        }
         for (i, p) in points.iter().enumerate() {
             if !(p.t.is_finite() && p.x.is_finite() && p.y.is_finite() && p.heading.is_finite()) {
                 return Err(TrackError::NonFinite(i));
             }
-            if i > 0 && p.t <= points[i - 1].t {
-                return Err(TrackError::NotIncreasing(i, p.t, points[i - 1].t));
+            for (k, v, max, unit) in [(0, p.t, limits::MAX_COORDINATE, "s"), (1, p.x, limits::MAX_COORDINATE, "m"), (2, p.y, limits::MAX_COORDINATE, "m"), (3, p.heading, limits::MAX_HEADING, "rad")] {
+                limits::check_magnitude(&format!("points[{i}][{k}]"), v, max, unit)?;
+            }
+            if i > 0 {
+                let q = &points[i - 1];
+                if p.t <= q.t {
+                    return Err(TrackError::NotIncreasing(i, p.t, q.t));
+                }
+                let speed = (p.x - q.x).hypot(p.y - q.y) / (p.t - q.t);
+                if !(speed <= limits::MAX_TRACK_SPEED) {
+                    return Err(TrackError::TooFast { index: i, speed });
+                }
             }
         }
         Ok(Self { points, interpolation })
@@ -213,6 +241,7 @@ impl Track {
 #[serde(deny_unknown_fields)]
 pub struct HumanLikeParams {
     /// Route polyline [[x, y], ...] [m], at least 2 points.
+    #[serde(deserialize_with = "crate::scenario::exact_len::vec_of_arrays")]
     pub route: Vec<[f64; 2]>,
     /// Mean speed [m/s].
     pub speed: f64,
@@ -282,42 +311,48 @@ impl HumanLikeParams {
         }
     }
 
-    /// Check the parameters.
+    /// Check the parameters against their ranges ([`crate::limits`]); errors name the
+    /// parameter. A slow boat on a long route (more than [`limits::MAX_GENERATOR_STEPS`]
+    /// generator steps) is rejected here, before anything is generated.
     pub fn validate(&self) -> Result<(), TrackError> {
         let bad = |k: &'static str, m: &str| Err(TrackError::BadParameter(k, m.to_string()));
         if self.route.len() < 2 {
             return bad("route", "needs at least 2 points");
         }
-        if self.route.iter().flatten().any(|v| !v.is_finite()) {
-            return bad("route", "non-finite coordinate");
+        if self.route.len() > crate::limits::MAX_TRACK_POINTS {
+            return bad("route", &format!("has {} points; at most {} are accepted", self.route.len(), limits::MAX_TRACK_POINTS));
         }
-        if !(self.speed > 0.0 && self.speed.is_finite()) {
-            return bad("speed", "must be > 0");
-        }
-        for (k, v) in [
-            ("speed_std", self.speed_std),
-            ("weave_amplitude", self.weave_amplitude),
-            ("lateral_std", self.lateral_std),
-        ] {
-            if !(v >= 0.0 && v.is_finite()) {
-                return bad(k, "must be >= 0");
+        for (i, p) in self.route.iter().enumerate() {
+            for (k, v) in p.iter().enumerate() {
+                limits::check_magnitude(&format!("route[{i}][{k}]"), *v, limits::MAX_COORDINATE, "m")?;
             }
         }
-        for (k, v) in [
-            ("speed_time_constant", self.speed_time_constant),
-            ("weave_period", self.weave_period),
-            ("report_interval", self.report_interval),
-        ] {
-            if !(v > 0.0 && v.is_finite()) {
-                return bad(k, "must be > 0");
-            }
-        }
-        if !self.starboard_offset.is_finite() || !self.start_time.is_finite() {
-            return bad("starboard_offset/start_time", "must be finite");
+        let (lateral, tau) = (limits::MAX_GENERATED_LATERAL, limits::MAX_TIME_CONSTANT);
+        limits::check("speed", self.speed, Lower::Exclusive(0.0), limits::MAX_GENERATED_SPEED, "m/s")?;
+        limits::check("speed_std", self.speed_std, Lower::Inclusive(0.0), limits::MAX_GENERATED_SPEED, "m/s")?;
+        limits::check("speed_time_constant", self.speed_time_constant, Lower::Exclusive(0.0), tau, "s")?;
+        limits::check_magnitude("starboard_offset", self.starboard_offset, lateral, "m")?;
+        limits::check("weave_amplitude", self.weave_amplitude, Lower::Inclusive(0.0), lateral, "m")?;
+        limits::check("weave_period", self.weave_period, Lower::Exclusive(0.0), tau, "s")?;
+        limits::check("lateral_std", self.lateral_std, Lower::Inclusive(0.0), lateral, "m")?;
+        limits::check_magnitude("start_time", self.start_time, limits::MAX_COORDINATE, "s")?;
+        let (lo, hi) = limits::GENERATED_REPORT_INTERVAL;
+        limits::check("report_interval", self.report_interval, Lower::Inclusive(lo), hi, "s")?;
+        // The generator moves at >= 0.5 x speed in steps of GENERATOR_STEP.
+        let length: f64 = self.route.windows(2).map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1])).sum();
+        let steps = length / (0.5 * self.speed) / GENERATOR_STEP;
+        if steps > limits::MAX_GENERATOR_STEPS {
+            return bad(
+                "route",
+                &format!("{length:.0} m at {} m/s may take {:.0} s to generate; at most {:.0} s ({} steps of {GENERATOR_STEP} s) are accepted", self.speed, steps * GENERATOR_STEP, limits::MAX_GENERATOR_STEPS * GENERATOR_STEP, limits::MAX_GENERATOR_STEPS),
+            );
         }
         Ok(())
     }
 }
+
+/// Time step of the track generator \[s\].
+const GENERATOR_STEP: f64 = 0.1;
 
 /// Chaikin corner cutting, keeping the end points: rounds the corners of a polyline.
 pub fn chaikin(route: &[[f64; 2]], iterations: usize) -> Vec<[f64; 2]> {
@@ -382,7 +417,7 @@ pub fn generate_human_like(p: &HumanLikeParams) -> Result<Track, TrackError> {
         return Err(TrackError::BadParameter("route", "has zero length".into()));
     }
     let mut rng = SimRng::new(p.seed);
-    let h = 0.1;
+    let h = GENERATOR_STEP;
     let weave_phase = rng.uniform(0.0, 2.0 * std::f64::consts::PI);
     let (mut s, mut t) = (0.0, 0.0);
     let mut dv = 0.0;
@@ -413,7 +448,8 @@ pub fn generate_human_like(p: &HumanLikeParams) -> Result<Track, TrackError> {
         let v = (p.speed + dv).clamp(0.5 * p.speed, 1.5 * p.speed);
         s = (s + v * h).min(line.length());
         t += h;
-        if fine.len() > 10_000_000 {
+        // Unreachable after `validate` (kept as the guard of the loop's memory).
+        if fine.len() as f64 > 2.0 * limits::MAX_GENERATOR_STEPS {
             return Err(TrackError::BadParameter("route", "too long for the generator".into()));
         }
     }
