@@ -116,6 +116,9 @@ enum Command {
         /// Output directory.
         #[arg(long, default_value = "results/maps")]
         out: PathBuf,
+        /// Replace map files that exist already (without it nothing is overwritten).
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -199,8 +202,8 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 s.out_dir.display()
             );
         }
-        Command::Maps { out } => {
-            for p in canal_maps::generate_maps(&out)? {
+        Command::Maps { out, force } => {
+            for p in canal_maps::generate_maps(&out, force)? {
                 println!("wrote {}", p.display());
             }
         }

@@ -29,5 +29,5 @@ fn render_suites_with_the_pd_controller() {
         let r = run_suite(&opts, &reg).unwrap();
         eprintln!("{suite}: {} runs in {:.2} s; wall per run {:?}", r.runs.len(), t.elapsed().as_secs_f64(), r.runs.iter().map(|x| x.wall_s).collect::<Vec<_>>());
     }
-    canal_sim::canal_maps::generate_maps(&root.join("target/sim-visual/maps")).unwrap();
+    canal_sim::canal_maps::generate_maps(&root.join("target/sim-visual/maps"), true).unwrap();
 }

@@ -169,6 +169,12 @@ pub enum CanalMapError {
         /// Why.
         message: String,
     },
+    /// A file to be written exists already and overwriting was not asked for.
+    #[error("refusing to overwrite {} (ask for overwriting, e.g. `maps --force`, to replace them)", paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "))]
+    Exists {
+        /// The files that exist.
+        paths: Vec<PathBuf>,
+    },
     /// Writing a map failed.
     #[error("cannot write map `{name}` to {path}: {message}")]
     Write {
@@ -200,8 +206,20 @@ pub fn builtin_map(name: &str) -> Result<Arc<OccupancyGrid>, CanalMapError> {
 }
 
 /// Write every built-in map to `out_dir` as `<name>.yaml` + `<name>.pgm` (ROS map_server
-/// format). Returns the YAML paths.
-pub fn generate_maps(out_dir: &Path) -> Result<Vec<PathBuf>, CanalMapError> {
+/// format). Returns the YAML paths. Unless `overwrite`, nothing is written when any of these
+/// files exists ([`CanalMapError::Exists`] lists them); other files in `out_dir` are never
+/// touched.
+pub fn generate_maps(out_dir: &Path, overwrite: bool) -> Result<Vec<PathBuf>, CanalMapError> {
+    if !overwrite {
+        let existing: Vec<PathBuf> = BUILTIN_MAPS
+            .iter()
+            .flat_map(|name| [out_dir.join(format!("{name}.yaml")), out_dir.join(format!("{name}.pgm"))])
+            .filter(|p| p.symlink_metadata().is_ok())
+            .collect();
+        if !existing.is_empty() {
+            return Err(CanalMapError::Exists { paths: existing });
+        }
+    }
     std::fs::create_dir_all(out_dir).map_err(|e| CanalMapError::Write {
         name: "*".into(),
         path: out_dir.to_path_buf(),
