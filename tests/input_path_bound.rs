@@ -92,7 +92,8 @@ fn a_list_that_turns_straight_back_is_rejected() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(64))]
+    // 64 cases in the test suite; INPUT_FUZZ_CASES=N for a longer run.
+    #![proptest_config(ProptestConfig::with_cases(std::env::var("INPUT_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(64)))]
 
     /// Random waypoint lists (up to 8 points, legs of 0.5-80 m, any turn): either a path that
     /// keeps the bound and the parametrisation, or an error that names a waypoint.

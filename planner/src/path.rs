@@ -22,8 +22,9 @@
 //!    the exact arc length of every sample is integrated (Gauss-Legendre), and a second
 //!    natural cubic spline is fitted through the samples *with the arc lengths as knots*.
 //!    Halving the sample spacing (only between the waypoints where it is needed, down to
-//!    2 cm) is repeated until the speed |d p / d theta| deviates from 1 by less than
-//!    `speed_tolerance` (2e-4 by default) along the whole path. A curve on which that cannot
+//!    2 cm) is repeated until the speed |d p / d theta|, checked at 16 samples per segment,
+//!    deviates from 1 by less than 90 % of `speed_tolerance` (2e-4 by default) along the whole
+//!    path, so that it stays within the tolerance between the samples. A curve on which that cannot
 //!    be reached has a cusp (a waypoint list that turns straight back on itself): it is
 //!    rejected ([`PathError::Cusp`]) rather than returned with a wrong parametrisation.
 //! 4. The finished path is checked once more against the bound of step 2, sampled every
@@ -383,6 +384,9 @@ impl ReferencePath {
 
         // Step 3: sample and refit in arc length; halve the sample spacing only within the
         // point intervals whose speed is off, until |dp/dtheta| = 1 within tolerance.
+        // The speed is checked at samples, so refinement aims at 90 % of the tolerance: the
+        // maximum between the samples stays within the tolerance itself.
+        let speed_target = SPEED_MARGIN * settings.speed_tolerance;
         let n_pt_seg = points.len() - 1;
         let mut max_len = vec![settings.max_segment_length; n_pt_seg];
         let mut best: Option<(Spline2, Vec<f64>, Vec<usize>, Vec<f64>)> = None;
@@ -390,9 +394,9 @@ impl ReferencePath {
             let (fine, pt_thetas, pt_knots) = refit_in_arc_length(&coarse, &points, &max_len);
             let devs = speed_deviation_per_interval(&fine, &pt_thetas);
             let dev = devs.iter().copied().fold(0.0, f64::max);
-            let done = dev <= settings.speed_tolerance;
+            let done = dev <= speed_target;
             for (len, d) in max_len.iter_mut().zip(&devs) {
-                if *d > settings.speed_tolerance {
+                if *d > speed_target {
                     *len = (*len * 0.5).max(0.02);
                 }
             }
@@ -605,6 +609,8 @@ fn normalise(v: [f64; 2]) -> [f64; 2] {
 
 /// Margin of the pinning check against the bound (the refit follows the coarse curve closely).
 const PIN_MARGIN: f64 = 0.98;
+/// Fraction of `speed_tolerance` the arc-length refinement aims at (its check is sampled).
+const SPEED_MARGIN: f64 = 0.9;
 /// Most pinning rounds (each halves the pin spacing of the failing segments).
 const MAX_PIN_ROUNDS: usize = 64;
 
