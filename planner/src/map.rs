@@ -31,10 +31,11 @@
 //! # Limits
 //! A grid has at most [`MAX_CELLS`] cells (16 million, e.g. 4000 x 4000: a 400 m square at
 //! 0.1 m or 800 m at 0.2 m). A grid keeps 17 bytes per cell (state, distance, nearest
-//! obstacle, depth) and building one peaks at about 45 bytes per cell (the two distance
-//! transforms' buffers), so the limit keeps a map under about 0.75 GB while it loads; an
-//! image's size is read from its header and checked before it is decoded. Without it a
-//! 10000 x 10000 image needed 4.1 GB and 90 s, and a larger one was killed by the kernel.
+//! obstacle, depth) and loading one peaks at about 37 bytes per cell (the decoded image and
+//! the two distance transforms' buffers): a 4000 x 4000 map loads in 0.6 GB and about 7 s
+//! (measured on the shared 2-core test machine at load 12). An image's size is read from its
+//! header and checked before it is decoded. Without the limit a 10000 x 10000 image needed
+//! 4.1 GB and 90 s, and a larger one was killed by the kernel.
 //! The YAML `resolution` must lie in [`RESOLUTION_RANGE`] and the origin's x and y within
 //! [`MAX_ORIGIN`], its yaw within one turn. Unknown keys are errors (a misspelt `negate` would
 //! otherwise be ignored and the map read inverted).
@@ -236,9 +237,9 @@ impl OccupancyGrid {
                 key: "image".into(),
                 line: meta.image_line,
                 message: format!(
-                    "{} is {w} x {h} = {cells:.0} cells; at most {MAX_CELLS} are accepted (a grid needs about 45 bytes per cell while it is built: {:.1} GB)",
+                    "{} is {w} x {h} = {cells:.0} cells; at most {MAX_CELLS} are accepted (loading needs about 37 bytes per cell: {:.1} GB)",
                     image_path.display(),
-                    cells * 45e-9
+                    cells * 37e-9
                 ),
             });
         }
