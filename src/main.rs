@@ -131,6 +131,9 @@ enum Command {
         /// Output directory.
         #[arg(long, default_value = "results/maps")]
         out: PathBuf,
+        /// Replace map files that exist already (without it nothing is overwritten).
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -232,8 +235,8 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             let bytes = replay::write_replay(&record, &map, &out)?;
             println!("wrote {} ({:.0} kB)", out.display(), bytes as f64 / 1e3);
         }
-        Command::Maps { out } => {
-            for p in canal_maps::generate_maps(&out)? {
+        Command::Maps { out, force } => {
+            for p in canal_maps::generate_maps(&out, force)? {
                 println!("wrote {}", p.display());
             }
         }
