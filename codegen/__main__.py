@@ -25,7 +25,6 @@ import casadi as ca
 
 from . import CASADI_VERSION
 from .errors import ModelError
-from .ipopt import InputError
 from .loader import ModelLoadError, load_model
 
 
@@ -59,10 +58,16 @@ def _cmd_generate(args) -> int:
 
 
 def _cmd_ipopt(args, replay: bool) -> int:
+    # Imported here: generation must not read ipopt.py (it is outside the input hash, see
+    # generate.GENERATION_FILES), and solver_gen's embedded copy of the package lacks it.
     from . import ipopt
 
     m = _load(args.model)
-    ipopt.run_cli(m, args.input, args.output, replay=replay)
+    try:
+        ipopt.run_cli(m, args.input, args.output, replay=replay)
+    except ipopt.InputError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -100,9 +105,6 @@ def main(argv=None) -> int:
         print(err.first_line, file=sys.stderr)
         if err.details:
             print(err.details, file=sys.stderr, end="")
-        return 1
-    except InputError as err:
-        print(f"error: {err}", file=sys.stderr)
         return 1
 
 

@@ -138,23 +138,25 @@ def _constraint_json(c: Constraint, first: int, last: int, models_root: Optional
     }
 
 
+#: The files of this package that ``python -m codegen generate`` reads, and the only ones that
+#: enter the input hash: editing the tests, the READMEs or the IPOPT reference (``ipopt.py``)
+#: regenerates nothing. ``solver_gen`` embeds exactly these files (``GENERATION_FILES`` in
+#: ``solver_gen/src/package.rs``) and recomputes the hash over them; a Rust test checks that
+#: both lists agree and a Python test that generation imports nothing else.
+GENERATION_FILES = ("__init__.py", "__main__.py", "errors.py", "generate.py", "loader.py", "ocp.py")
+
+
 def codegen_files() -> List[str]:
-    """Every file of the codegen package (sorted, without ``__pycache__``/``*.pyc``)."""
-    files = []
-    for root, dirs, names in os.walk(PACKAGE_DIR):
-        dirs[:] = sorted(d for d in dirs if d != "__pycache__" and not d.startswith("."))
-        for n in sorted(names):
-            if not n.endswith((".pyc", ".pyo")) and not n.startswith("."):
-                files.append(os.path.join(root, n))
-    return sorted(files)
+    """The package files generation reads (:data:`GENERATION_FILES`), sorted, as paths."""
+    return sorted(os.path.join(PACKAGE_DIR, name) for name in GENERATION_FILES)
 
 
 def input_hash(source_files: Sequence[str], models_root: Optional[str] = None) -> str:
-    """sha256 over the model's source files, every codegen file and the casadi version.
+    """sha256 over the model's source files, the generation files of codegen and the casadi version.
 
     Each file contributes ``<label>\\0<sha256 of contents>\\n`` where the label is its path
     relative to the models directory (model files) or to the codegen package, so the hash is
-    the same in any checkout location.
+    the same in any checkout location and for the copy of the package ``solver_gen`` installs.
     """
     h = hashlib.sha256()
     h.update(f"casadi={ca.__version__}\n".encode())

@@ -201,6 +201,15 @@ def _to_sx(value, what: str, loc: SourceLocation) -> ca.SX:
                                  f"got {type(value).__name__}") from None
 
 
+def _nonfinite_constants(expr: ca.SX) -> List[float]:
+    """The NaN/infinite numeric constants in the expression graph of ``expr`` (in graph order)."""
+    if expr.numel() == 0:
+        return []
+    fn = ca.Function("nonfinite_scan", ca.symvar(expr), [ca.densify(expr)])
+    return [v for v in (fn.instruction_constant(k) for k in range(fn.n_instructions())
+                        if fn.instruction_id(k) == ca.OP_CONST) if not math.isfinite(v)]
+
+
 def _bound_value(value, what: str, loc: SourceLocation, default: float) -> float:
     if value is None:
         return default
@@ -400,6 +409,115 @@ class Ocp:
         """Add a scalar nonlinear term to the terminal cost ``l_N(x,p)`` (must not depend on u)."""
         self._cost(expr, name, "extra", True)
 
+    def add_stage_least_squares(self, y: ExprLike, ref: ExprLike = 0.0, W=None, *,
+                                scale_by_tau: Optional[bool] = None,
+                                name: str = "least_squares") -> None:
+        """Add the weighted least-squares stage term ``s * 0.5 * (y - ref)^T W (y - ref)``.
+
+        ``y`` is an expression column (or list) of ``n`` rows in x, u, p; ``ref`` a number, ``n``
+        numbers or an SX column (e.g. a parameter); ``W`` the weight: ``None`` (identity), a
+        number (``w * I``), ``n`` numbers or parameter expressions (diagonal), or an ``n x n``
+        symmetric positive semi-definite numeric matrix (list of rows, numpy array, ``ca.DM``).
+
+        ``scale_by_tau`` must be given, because toolchains differ here:
+
+        * ``True``: ``s = tau``. The stage costs then sum to a Riemann sum of the integral
+          ``int 0.5 |y - ref|_W^2 dt`` over the horizon, the convention of acados and FORCES PRO
+          for a continuous-time cost; port their weight matrices with ``True``.
+        * ``False``: ``s = 1``. The term enters each stage as written, like
+          :meth:`add_stage_residual` and :meth:`add_stage_cost` (this toolchain's convention).
+
+        The term is stored as the residual ``sqrt(s) * L^T (y - ref)`` with ``W = L L^T``, so it
+        enables the Gauss-Newton Hessian like any residual.
+        """
+        loc = caller_location()
+        what = f"stage least-squares term `{name}`"
+        if not isinstance(scale_by_tau, bool):
+            raise ModelError.at(loc, f"{what}: pass scale_by_tau=True (cost tau * 0.5|y - ref|_W^2 "
+                                     "per stage, the acados/FORCES PRO convention) or scale_by_tau="
+                                     "False (0.5|y - ref|_W^2 per stage, as add_stage_residual)")
+        r = self._weighted_residual(y, ref, W, self.tau if scale_by_tau else 1.0, what, loc)
+        self.cost_terms.append(CostTerm(name, r, "residual", False, loc))
+
+    def add_terminal_least_squares(self, y: ExprLike, ref: ExprLike = 0.0, W=None,
+                                   name: str = "least_squares") -> None:
+        """Add ``0.5 * (y - ref)^T W (y - ref)`` to the terminal cost (``y``, ``ref``, ``W`` as in
+        :meth:`add_stage_least_squares`; x and p only). The terminal cost is never scaled by tau."""
+        loc = caller_location()
+        r = self._weighted_residual(y, ref, W, 1.0, f"terminal least-squares term `{name}`", loc)
+        self.cost_terms.append(CostTerm(name, r, "residual", True, loc))
+
+    def _weighted_residual(self, y, ref, W, scale: float, what: str, loc: SourceLocation) -> ca.SX:
+        """``sqrt(scale) * L^T (y - ref)`` with ``W = L L^T`` (see add_stage_least_squares)."""
+        import numpy as np  # a dependency of casadi
+
+        yv = _to_sx(y, f"{what}: y", loc)
+        if yv.shape[1] != 1 or yv.shape[0] == 0:
+            raise ModelError.at(loc, f"{what}: y must be a non-empty column, got {yv.shape[0]}x{yv.shape[1]}")
+        n = yv.shape[0]
+        if isinstance(ref, (int, float)) and not isinstance(ref, bool):
+            refv = ca.SX.ones(n, 1) * float(ref)
+        else:
+            refv = _to_sx(ref, f"{what}: ref", loc)
+        if refv.shape != (n, 1):
+            raise ModelError.at(loc, f"{what}: ref has shape {refv.shape[0]}x{refv.shape[1]}, y has {n} rows")
+        e = yv - refv
+        root = math.sqrt(scale)
+
+        def finite(vals, label):
+            bad = [v for v in vals if not math.isfinite(v)]
+            if bad:
+                raise ModelError.at(loc, f"{what}: {label} contains the non-finite value {bad[0]}")
+
+        if isinstance(W, np.ndarray) and W.ndim == 1:
+            W = W.tolist()
+        if W is None or (isinstance(W, (int, float)) and not isinstance(W, bool)):
+            w = 1.0 if W is None else float(W)
+            finite([w], "W")
+            if w < 0:
+                raise ModelError.at(loc, f"{what}: W = {w:g} is negative")
+            return root * math.sqrt(w) * e
+        if isinstance(W, ca.SX) and W.shape[1] == 1 or isinstance(W, (list, tuple)) and all(
+                not isinstance(v, (list, tuple)) for v in W):
+            diag = _to_sx(W, f"{what}: W", loc) if not isinstance(W, ca.SX) else W
+            if diag.shape != (n, 1):
+                raise ModelError.at(loc, f"{what}: diagonal W has {diag.shape[0]} entries, y has {n} rows")
+            xu = ca.vertcat(self.x, self.u)
+            if xu.shape[0] and ca.depends_on(diag, xu):
+                raise ModelError.at(loc, f"{what}: W may depend on parameters only, not on states or inputs")
+            rows = []
+            for i in range(n):
+                wi = diag[i]
+                if wi.is_constant():
+                    v = float(wi)
+                    finite([v], f"W[{i}]")
+                    if v < 0:
+                        raise ModelError.at(loc, f"{what}: W[{i}] = {v:g} is negative")
+                    rows.append(root * math.sqrt(v) * e[i])
+                else:
+                    rows.append(root * ca.sqrt(wi) * e[i])
+            return ca.vertcat(*rows)
+        try:
+            mat = np.array(ca.DM(W) if not isinstance(W, np.ndarray) else W, dtype=float)
+        except Exception:  # noqa: BLE001 - turned into a located diagnostic
+            raise ModelError.at(loc, f"{what}: W must be None, a number, a diagonal of {n} entries "
+                                     f"or a numeric {n}x{n} matrix, got {type(W).__name__}") from None
+        if mat.shape != (n, n):
+            raise ModelError.at(loc, f"{what}: W has shape {mat.shape[0]}x{mat.shape[1] if mat.ndim > 1 else 1}, "
+                                     f"expected {n}x{n}")
+        finite(mat.ravel().tolist(), "W")
+        scale_w = max(1.0, float(np.abs(mat).max()))
+        if float(np.abs(mat - mat.T).max()) > 1e-12 * scale_w:
+            raise ModelError.at(loc, f"{what}: W is not symmetric")
+        lam, vec = np.linalg.eigh(mat)
+        if float(lam.min()) < -1e-12 * scale_w:
+            raise ModelError.at(loc, f"{what}: W is not positive semi-definite (eigenvalue {lam.min():g})")
+        # W = V diag(lam) V^T = L L^T with L = V diag(sqrt(lam)); rows of L^T for lam > 0 only.
+        lt = [np.sqrt(l) * vec[:, j] for j, l in enumerate(lam) if l > 1e-15 * scale_w]
+        if not lt:
+            return ca.SX(0, 1)
+        return root * ca.mtimes(ca.DM(np.array(lt)), e)
+
     # ---- constraints --------------------------------------------------------------------
 
     def _stage_range(self, what, first, last, lo, hi, loc) -> Tuple[int, int]:
@@ -576,12 +694,40 @@ class Ocp:
                                         f"stage N={n}, which has no input; end it at N-1={n - 1}",
                                         c.location))
             check_expr(c.expr, what, c.location, known, "states, inputs or parameters")
+        diags.extend(self._nonfinite_diagnostics())
         try:
             json.dumps(self.options)
         except (TypeError, ValueError) as exc:
             diags.append(Diagnostic(f"ocp.options is not JSON-serialisable: {exc}", loc0))
         if diags:
             raise ModelError(diags)
+
+    def _nonfinite_diagnostics(self) -> List[Diagnostic]:
+        """A diagnostic for every expression holding a NaN or infinite constant (e.g. a weight
+        computed as ``0 * inf`` or read as ``float("nan")``), at the line that declared it: such
+        a model would otherwise generate and fail only at the first solve."""
+        items: List[Tuple[str, ca.SX, SourceLocation, List[str]]] = []
+        if self.dynamics is not None:
+            kind = "continuous dynamics" if self.dynamics.integrator is not None else "discrete dynamics"
+            items.append((kind, self.dynamics.expr, self.dynamics.location,
+                          [f"row {i} (state `{v.name}`)" for i, v in enumerate(self.states)]))
+        for t in self.cost_terms:
+            where = "terminal" if t.terminal else "stage"
+            items.append((f"{where} {'residual' if t.kind == 'residual' else 'cost term'} `{t.name}`",
+                          t.expr, t.location, []))
+        for c in self.constraints:
+            items.append((f"constraint `{c.name}`", c.expr, c.location, []))
+        out = []
+        for what, expr, loc, row_names in items:
+            if not _nonfinite_constants(expr):
+                continue
+            rows = [i for i in range(expr.shape[0]) if _nonfinite_constants(expr[i, :])]
+            row = rows[0] if rows else 0
+            label = row_names[row] if row < len(row_names) else (f"row {row}" if expr.shape[0] > 1 else "")
+            value = _nonfinite_constants(expr[row, :] if rows else expr)[0]
+            out.append(Diagnostic(f"{what}{' ' + label if label else ''} contains the non-finite "
+                                  f"constant {value}; it would make every solve fail", loc))
+        return out
 
     # ---- derived quantities (valid after validate()) ------------------------------------
 

@@ -57,3 +57,37 @@ fn dimension_mismatch_names_file_and_line() {
     let err = generate_error(tmp.path(), "broken_dims", &src);
     assert_names_line(&err, "broken_dims.py", 9);
 }
+
+#[test]
+fn nan_constant_in_an_expression_names_file_and_line() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    common::copy_model_tree(tmp.path());
+    // Line 10: a weight that came out as NaN (e.g. parsed from a bad config value).
+    let src = format!("{HEADER}    ocp.set_dynamics([v, a], Rk4())\n    ocp.add_stage_cost(p ** 2 + float(\"nan\") * a ** 2, name=\"effort\")\n    return ocp\n");
+    let err = generate_error(tmp.path(), "broken_nan", &src);
+    assert_names_line(&err, "broken_nan.py", 10);
+    assert!(err.contains("non-finite constant nan") && err.contains("`effort`"), "{err}");
+    // Printed once, first.
+    assert!(err.starts_with("models/broken_nan.py:10: error:"), "{err}");
+    assert_eq!(err.matches("broken_nan.py:10: error:").count(), 1, "{err}");
+}
+
+#[test]
+fn infinite_constant_in_the_dynamics_names_the_row() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    common::copy_model_tree(tmp.path());
+    let src = format!("{HEADER}    ocp.set_dynamics([v, a - 1e400 * v], Rk4())\n    ocp.add_stage_cost(p ** 2 + a ** 2)\n    return ocp\n");
+    let err = generate_error(tmp.path(), "broken_inf", &src);
+    assert_names_line(&err, "broken_inf.py", 9);
+    assert!(err.contains("row 1 (state `v`)") && err.contains("inf"), "{err}");
+}
+
+#[test]
+fn least_squares_without_a_time_scaling_choice_is_an_error() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    common::copy_model_tree(tmp.path());
+    let src = format!("{HEADER}    ocp.set_dynamics([v, a], Rk4())\n    ocp.add_stage_least_squares([p, a], ref=[1, 0], W=[[2, 0], [0, 1]])\n    return ocp\n");
+    let err = generate_error(tmp.path(), "broken_lsq", &src);
+    assert_names_line(&err, "broken_lsq.py", 10);
+    assert!(err.contains("scale_by_tau"), "{err}");
+}

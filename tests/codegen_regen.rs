@@ -41,12 +41,7 @@ fn edit_regenerates_and_no_edit_skips() {
     let hash0 = first.models[0].manifest.input_hash.clone();
     assert_eq!(
         hash0,
-        solver_gen::hash::input_hash(
-            &first.models[0].manifest.source_files,
-            &root.join("models"),
-            &root.join("codegen"),
-            solver_gen::CASADI_VERSION
-        )
+        solver_gen::hash::input_hash(&first.models[0].manifest.source_files, &root.join("models"), &cfg.codegen, solver_gen::CASADI_VERSION)
         .expect("hash"),
         "the Rust recipe must reproduce the Python input hash"
     );
@@ -106,26 +101,78 @@ fn editing_one_model_regenerates_only_that_model() {
     assert_eq!(second.models[1].action, Action::UpToDate);
     assert_eq!(snapshot_files(&root.join("out/tracking_nmpc")), tracking_files);
 
-    // A codegen package change invalidates every model.
+    // A change to a file generation reads invalidates every model.
     let init = root.join("codegen/__init__.py");
     let text = std::fs::read_to_string(&init).expect("codegen");
     std::fs::write(&init, format!("{text}\n# edited\n")).expect("write");
+    let cfg = common::config(root, &["double_integrator", "tracking_nmpc"], false);
     let third = generate(&cfg);
     assert!(third.models.iter().all(|m| m.action == Action::Regenerated));
 }
 
+/// The Python side hashes only the generation files too: after editing the codegen tests,
+/// its README and the IPOPT reference, Python (forced to run) records the same input hash,
+/// and that hash is the one the Rust side computes.
+#[test]
+fn python_hash_ignores_tests_readme_and_ipopt() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let root = tmp.path();
+    common::copy_model_tree(root);
+    let python = solver_gen::find_python(&common::venv_dir(), &mut |_| {}).expect("python");
+    let model = root.join("models/double_integrator.py");
+    let run = |tag: &str| {
+        let dir = root.join("out").join(tag);
+        solver_gen::run_codegen(&python, root, &model, &dir).unwrap_or_else(|e| panic!("codegen: {e}")).input_hash
+    };
+    let before = run("before");
+    for (file, edit) in [("codegen/README.md", "\nedited\n"), ("codegen/ipopt.py", "\n# edited\n"), ("codegen/tests/helpers.py", "\n# edited\n")] {
+        let path = root.join(file);
+        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{file}: {e}"));
+        std::fs::write(&path, format!("{text}{edit}")).expect("write");
+    }
+    std::fs::write(root.join("codegen/tests/test_new.py"), "# a new test file\n").expect("write");
+    let after = run("after");
+    assert_eq!(before, after, "editing tests/README/ipopt.py changed the Python input hash");
+    let package = solver_gen::CodegenPackage::from_dir(&root.join("codegen")).expect("package");
+    let manifest = solver_gen::Manifest::load(&root.join("out/after/manifest.json")).expect("manifest");
+    let rust = solver_gen::hash::input_hash(&manifest.source_files, &root.join("models"), &package, solver_gen::CASADI_VERSION).expect("hash");
+    assert_eq!(rust, after, "the Rust recipe must reproduce the Python input hash");
+}
+
+/// `solver_gen` embeds exactly the files `codegen/generate.py` names as generation inputs, in
+/// their current contents.
+#[test]
+fn embedded_package_matches_the_python_list_and_the_tree() {
+    let python = solver_gen::find_python(&common::venv_dir(), &mut |_| {}).expect("python");
+    let out = std::process::Command::new(&python.program)
+        .args(["-c", "import sys; from codegen.generate import GENERATION_FILES as F; sys.stdout.write(' '.join(F))"])
+        .current_dir(common::repo_root())
+        .env("PYTHONPATH", common::repo_root())
+        .env("PYTHONDONTWRITEBYTECODE", "1")
+        .output()
+        .expect("run python");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let python_list: Vec<String> = String::from_utf8_lossy(&out.stdout).split_whitespace().map(str::to_string).collect();
+    let rust_list: Vec<String> = solver_gen::package::GENERATION_FILES.iter().map(|s| s.to_string()).collect();
+    assert_eq!(python_list, rust_list, "codegen/generate.py GENERATION_FILES and solver_gen/src/package.rs disagree");
+    let tree = solver_gen::CodegenPackage::from_dir(&common::repo_root().join("codegen")).expect("package");
+    assert_eq!(solver_gen::CodegenPackage::embedded(), tree, "the embedded codegen package is stale");
+}
+
 #[test]
 fn build_script_watches_every_input() {
-    let watched = solver_gen::watched_paths(&common::repo_root()).expect("watched");
     let root = common::repo_root();
-    for p in [root.join("models"), root.join("models/common"), root.join("codegen"), root.join("models/common/roboat.py")] {
-        assert!(watched.contains(&p), "{} not watched", p.display());
+    let models_dir = root.join("models");
+    let models = vec![models_dir.join("ra_mpcc.py"), models_dir.join("tracking_nmpc.py")];
+    let watched = solver_gen::build_script::watched_paths(&models, &models_dir, false).expect("watched");
+    for p in [models_dir.join("common"), models_dir.join("common/roboat.py")].iter().chain(&models) {
+        assert!(watched.contains(p), "{} not watched", p.display());
     }
-    for m in solver_gen::discover_models(&root.join("models")).expect("models") {
-        assert!(watched.contains(&m), "{} not watched", m.display());
-    }
-    for f in solver_gen::hash::codegen_files(&root.join("codegen")).expect("codegen files") {
-        assert!(watched.contains(&f), "{} not watched", f.display());
-    }
+    // Other models of the folder and the codegen tree (embedded in solver_gen) are not inputs.
+    assert!(!watched.contains(&models_dir.join("canal_bench_v1.py")));
+    assert!(!watched.contains(&models_dir));
+    assert!(watched.iter().all(|p| !p.starts_with(root.join("codegen"))));
     assert!(watched.iter().all(|p| !p.components().any(|c| c.as_os_str() == "__pycache__")));
+    let all = solver_gen::build_script::watched_paths(&models, &models_dir, true).expect("watched");
+    assert!(all.contains(&models_dir), "a whole-folder build must notice new model files");
 }

@@ -30,4 +30,4 @@ pub mod diagnostics;
 
 pub use qp::{OcpQp, QpError, QpSettings, QpSolution, QpSolver, QpStatus};
 pub use kernel::{Bound, ConstraintSpec, HessianMode, KernelError, ModelInfo, OcpDims, OcpKernels, SoftPenalty};
-pub use sqp::{OcpProblem, SqpError, SqpReport, SqpSettings, SqpSolver, SqpStatus};
+pub use sqp::{Globalization, OcpProblem, SqpError, SqpMode, SqpReport, SqpSettings, SqpSolver, SqpStatus};

@@ -4,17 +4,18 @@
 //! ```text
 //! sha256( "casadi=<version>\n"
 //!         for f in sorted(source_files):  "models/<f relative to models_root>\0<sha256 hex of f>\n"
-//!         for f in codegen_files():       "codegen/<f relative to codegen/>\0<sha256 hex of f>\n" )
+//!         for f in sorted(GENERATION_FILES): "codegen/<f>\0<sha256 hex of f>\n" )
 //! ```
 //!
-//! `models_root` is the directory of the model file; `codegen_files` are all files below
-//! `codegen/` except `*.pyc`, `*.pyo`, dot-files, `__pycache__/` and dot-directories, sorted
-//! by path string (Python `sorted`, i.e. byte order).
+//! `models_root` is the directory of the model file; `GENERATION_FILES` are the package files
+//! generation reads ([`crate::package::GENERATION_FILES`]), sorted by name as Python does (byte
+//! order). Tests, READMEs and the IPOPT reference of the package are not part of it.
 
 use std::path::{Path, PathBuf};
 
 use sha2::{Digest, Sha256};
 
+use crate::package::CodegenPackage;
 use crate::Error;
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
@@ -40,33 +41,9 @@ fn relative_label(path: &Path, root: &Path) -> String {
     rel.components().map(|c| c.as_os_str().to_string_lossy().into_owned()).collect::<Vec<_>>().join("/")
 }
 
-/// The files of the `codegen` package that enter the hash, sorted as Python does.
-pub fn codegen_files(codegen_dir: &Path) -> Result<Vec<PathBuf>, Error> {
-    let mut out = Vec::new();
-    collect(codegen_dir, &mut out)?;
-    sort_as_strings(&mut out);
-    Ok(out)
-}
-
-fn collect(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), Error> {
-    for entry in std::fs::read_dir(dir).map_err(io(dir))? {
-        let entry = entry.map_err(io(dir))?;
-        let path = entry.path();
-        let name = entry.file_name().to_string_lossy().into_owned();
-        if path.is_dir() {
-            if name != "__pycache__" && !name.starts_with('.') {
-                collect(&path, out)?;
-            }
-        } else if !name.ends_with(".pyc") && !name.ends_with(".pyo") && !name.starts_with('.') {
-            out.push(path);
-        }
-    }
-    Ok(())
-}
-
 /// The input hash of a model whose file lies in `models_root`, with `source_files` as
-/// recorded in its manifest, the package at `codegen_dir` and CasADi `casadi_version`.
-pub fn input_hash(source_files: &[PathBuf], models_root: &Path, codegen_dir: &Path, casadi_version: &str) -> Result<String, Error> {
+/// recorded in its manifest, the generation files of `package` and CasADi `casadi_version`.
+pub fn input_hash(source_files: &[PathBuf], models_root: &Path, package: &CodegenPackage, casadi_version: &str) -> Result<String, Error> {
     let mut h = Sha256::new();
     h.update(format!("casadi={casadi_version}\n"));
     let mut sources = source_files.to_vec();
@@ -74,8 +51,10 @@ pub fn input_hash(source_files: &[PathBuf], models_root: &Path, codegen_dir: &Pa
     for f in &sources {
         h.update(format!("models/{}\0{}\n", relative_label(f, models_root), file_sha(f)?));
     }
-    for f in codegen_files(codegen_dir)? {
-        h.update(format!("codegen/{}\0{}\n", relative_label(&f, codegen_dir), file_sha(&f)?));
+    let mut files: Vec<(&str, &[u8])> = package.files().collect();
+    files.sort_by(|a, b| a.0.as_bytes().cmp(b.0.as_bytes()));
+    for (name, contents) in files {
+        h.update(format!("codegen/{name}\0{}\n", hex(&Sha256::digest(contents))));
     }
     Ok(hex(&h.finalize()))
 }

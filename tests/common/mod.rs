@@ -69,7 +69,7 @@ fn copy_dir(src: &Path, dst: &Path) {
 /// Generation config for `models` (file stems) of a copied tree at `root`.
 pub fn config(root: &Path, models: &[&str], compile: bool) -> solver_gen::Config {
     solver_gen::Config {
-        repo_root: root.to_path_buf(),
+        codegen: solver_gen::CodegenPackage::from_dir(&root.join("codegen")).expect("codegen package of the copy"),
         models: models.iter().map(|m| root.join("models").join(format!("{m}.py"))).collect(),
         out_dir: root.join("out"),
         venv_dir: venv_dir(),
