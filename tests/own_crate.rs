@@ -69,7 +69,7 @@ fn readme_block_builds_and_solves_then_reports_a_model_error_once_first() {
     let (stdout, stderr) = text(&out);
     assert!(out.status.success(), "the README block failed\n--- stdout\n{stdout}\n--- stderr\n{stderr}");
     let line = stdout.lines().find(|l| l.contains(" iterations: u0 = ")).unwrap_or_else(|| panic!("no result line:\n{stdout}"));
-    assert!(line.starts_with("Solved in "), "{line}");
+    assert!(line.starts_with("Converged in "), "{line}");
     // From rest towards target = 2: full positive thrust first (the bound is 2).
     let u0: f64 = line.split("u0 = ").nth(1).and_then(|s| s.split(',').next()).and_then(|s| s.trim().parse().ok()).expect("u0");
     assert!(u0 > 1.0 && u0 <= 2.0 + 1e-6, "{line}");

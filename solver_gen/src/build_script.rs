@@ -120,7 +120,7 @@ impl Builder {
         let config = Config {
             codegen: CodegenPackage::embedded(),
             models: models.clone(),
-            venv_dir: self.venv_dir.clone().unwrap_or_else(|| python::target_dir_of(&cargo_out_dir).join("codegen-venv")),
+            venv_dir: self.venv_dir.clone().unwrap_or_else(|| python::target_dir_of(&cargo_out_dir).join(python::VENV_DIR_NAME)),
             compile: Some(compile),
             out_dir,
         };

@@ -11,6 +11,11 @@ pub const CASADI_VERSION: &str = "3.7.2";
 /// Environment variable naming the Python interpreter to use instead of `python3`.
 pub const PYTHON_ENV: &str = "MPC_CODEGEN_PYTHON";
 
+/// Name of the private venv directory inside the cargo target directory
+/// (`<target>/codegen-venv`), where the build creates it when no interpreter has the pinned
+/// CasADi.
+pub const VENV_DIR_NAME: &str = "codegen-venv";
+
 /// An interpreter that imports the pinned CasADi.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Python {
@@ -63,9 +68,17 @@ pub fn venv_python(venv: &Path) -> PathBuf {
 /// venv at `venv_dir` (reused when it already has it, otherwise created from the base
 /// interpreter and `pip install casadi==3.7.2` run in it). Progress goes to `log`.
 pub fn find_python(venv_dir: &Path, log: Log<'_>) -> Result<Python, Error> {
-    let (base, from_env) = match std::env::var_os(PYTHON_ENV) {
-        Some(p) if !p.is_empty() => (PathBuf::from(p), true),
-        _ => (PathBuf::from("python3"), false),
+    let explicit = std::env::var_os(PYTHON_ENV).filter(|p| !p.is_empty()).map(PathBuf::from);
+    find_python_from(explicit.as_deref(), venv_dir, log)
+}
+
+/// [`find_python`] with the interpreter named by `explicit` (as `$MPC_CODEGEN_PYTHON`) instead
+/// of reading the environment. An existing venv that imports the pinned CasADi is reused, never
+/// re-created.
+pub fn find_python_from(explicit: Option<&Path>, venv_dir: &Path, log: Log<'_>) -> Result<Python, Error> {
+    let (base, from_env) = match explicit {
+        Some(p) => (p.to_path_buf(), true),
+        None => (PathBuf::from("python3"), false),
     };
     match probe(&base) {
         Probe::Missing(reason) => {
@@ -164,4 +177,51 @@ pub fn target_dir_of(out_dir: &Path) -> PathBuf {
         .find(|d| d.join("CACHEDIR.TAG").is_file())
         .map(Path::to_path_buf)
         .unwrap_or_else(|| out_dir.to_path_buf())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[cfg(unix)]
+    fn fake_python(path: &Path, casadi: Option<&str>) {
+        use std::os::unix::fs::PermissionsExt;
+        // `-c pass` succeeds; the casadi probe prints the version or fails like a missing module.
+        let probe = match casadi {
+            Some(v) => format!("printf '%s' '{v}'; exit 0"),
+            None => "echo 'ModuleNotFoundError: casadi' >&2; exit 1".to_string(),
+        };
+        let script = format!("#!/bin/sh\ncase \"$2\" in pass) exit 0;; esac\n{probe}\n");
+        std::fs::create_dir_all(path.parent().expect("parent")).expect("mkdir");
+        std::fs::write(path, script).expect("write");
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o755)).expect("chmod");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn an_existing_venv_with_the_pinned_casadi_is_reused_not_recreated() {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let base = tmp.path().join("base/python3");
+        fake_python(&base, None);
+        let venv = tmp.path().join(VENV_DIR_NAME);
+        fake_python(&venv_python(&venv), Some(CASADI_VERSION));
+        let marker = venv.join("marker");
+        std::fs::write(&marker, "kept").expect("marker");
+        let mut log = Vec::new();
+        let found = find_python_from(Some(&base), &venv, &mut |l| log.push(l.to_string())).expect("found");
+        assert_eq!(found.program, venv_python(&venv));
+        assert!(log.is_empty(), "bootstrap ran: {log:?}");
+        assert!(marker.is_file(), "the venv was re-created");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn an_interpreter_with_the_pinned_casadi_is_used_directly() {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let base = tmp.path().join("python3");
+        fake_python(&base, Some(CASADI_VERSION));
+        let found = find_python_from(Some(&base), &tmp.path().join("no-venv"), &mut |_| {}).expect("found");
+        assert_eq!(found.program, base);
+        assert!(!tmp.path().join("no-venv").exists());
+    }
 }
