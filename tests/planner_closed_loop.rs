@@ -231,23 +231,17 @@ fn a_vessel_cutting_in_is_solved_on_soft_constraints_and_the_slack_is_reported()
     // at stage 1, so the softened ellipse rows must give, and the plan says by how much.
     let wps = [[0.0, 0.0], [50.0, 0.0], [100.0, 0.0]];
     let cut_in = Track { x: 1.5, y: 0.0, heading: std::f64::consts::FRAC_PI_2, speed: 0.5, length: 4.0, width: 1.6, kind: VesselKind::Motorboat }.at(0.0);
-    // With the real-time limits (40 iterations, 150 ms) a cold start through the vessel may
-    // not finish: then the command must be the zero-thrust fallback, never anything else.
-    let mut planner = Planner::new(&wps, canal(6.0), PlannerSettings::default()).unwrap();
-    let plan = planner.plan(&ego_start(0.0, 0.0), &[cut_in]);
-    match &plan.status {
-        PlanStatus::Ok => assert!(plan.max_slack > 1e-3, "slack used {}", plan.max_slack),
-        PlanStatus::SolverFailure(_) => assert_eq!(plan.command, [0.0; 4]),
-        other => panic!("unexpected status {other:?}"),
-    }
-    // Without the limits the soft problem is always solvable: it converges and reports slack.
-    let mut settings = PlannerSettings::default();
-    settings.sqp.max_time = None;
-    settings.sqp.max_iter = 300;
+    // From the path-rollout cold start (which chooses the least-intruding candidate) the
+    // planner's own budget (40 SQP iterations) is enough; from the zero-thrust rollout of
+    // `bench_problem.md` it needs 73 (measured at a181366).
+    let settings = PlannerSettings::default();
+    let budget = settings.budget_iterations();
     let mut planner = Planner::new(&wps, canal(6.0), settings).unwrap();
     let plan = planner.plan(&ego_start(0.0, 0.0), &[cut_in]);
-    assert_eq!(plan.status, PlanStatus::Ok, "the softened problem must be solvable");
+    assert_eq!(plan.status, PlanStatus::Ok, "the softened problem must be solvable within the budget");
     assert_eq!(plan.report.status, mpc_runtime::SqpStatus::Converged);
-    eprintln!("cut-in: {} SQP iterations, slack {:.3}", plan.report.iterations, plan.max_slack);
+    assert!(plan.cold_start.is_some(), "the first plan starts cold");
+    eprintln!("cut-in: {} SQP iterations ({} QP) from the cold start {:?}, slack {:.3}", plan.work.sqp_iterations, plan.work.qp_iterations, plan.cold_start, plan.max_slack);
+    assert!(plan.work.sqp_iterations <= budget);
     assert!(plan.max_slack > 1e-3, "slack used {}", plan.max_slack);
 }

@@ -1,22 +1,41 @@
+//! Diagnostics of one cold plan: the cut-in of `tests/planner_closed_loop.rs` (a motorboat
+//! 1.5 m ahead across the bow), printed with the SQP's iteration log.
+//!
+//! `cargo run --release -p canal-planner --example planner_debug [zero] [all-rows]`:
+//! `zero` starts from the zero-thrust rollout instead of the path rollout, `all-rows` keeps
+//! every collision row in the QP, `filter` uses the filter line search.
 use std::sync::Arc;
+
 use canal_planner::map::OccupancyGrid;
-use canal_planner::mpcc::{Method, Planner, PlannerSettings};
-use canal_planner::vessel::{self, Input, State};
+use canal_planner::mpcc::{ColdStartPolicy, Planner, PlannerSettings};
+use canal_planner::vessel::State;
 use canal_planner::world::{ObservedVessel, VesselKind};
-fn main() {
-    let hw = 6.0; let res = 0.2;
-    let map = Arc::new(OccupancyGrid::from_fn((140.0/res) as usize, ((2.0*hw+4.0)/res) as usize, res, [-20.0, -hw-2.0, 0.0], |_, y| y.abs() > hw).unwrap());
-    let mut st = PlannerSettings::for_method(Method::RaMpcc); if std::env::var("GN").is_ok() { st.sqp.hessian = mpc_runtime::HessianMode::GaussNewton; } if std::env::var("FS").is_ok() { st.sqp.globalization = mpc_runtime::sqp::Globalization::FullStep; } if let Ok(r) = std::env::var("REG") { st.sqp.regularization = match r.as_str() { "project" => mpc_runtime::qp::Regularization::Project, "lev" => mpc_runtime::qp::Regularization::Levenberg, _ => mpc_runtime::qp::Regularization::Mirror }; if let Ok(e) = std::env::var("EPS") { st.sqp.reg_eps = e.parse().unwrap(); } } let mut planner = Planner::new(&[[0.0,0.0],[50.0,0.0],[100.0,0.0]], map, st).unwrap();
-    let mut z = State::from_row_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
-    for i in 0..150 {
-        let t = i as f64 * 0.2;
-        let o = ObservedVessel { id: 1, x: 45.0 - t, y: 0.0, heading: std::f64::consts::PI, vx: -1.0, vy: 0.0, length: 4.0, width: 1.6, kind: VesselKind::Motorboat };
-        let plan = planner.plan(&z, &[o]);
-        let r = &plan.report;
-        if i % 5 == 0 || !matches!(plan.status, canal_planner::mpcc::PlanStatus::Ok) {
-            println!("t={t:.1} z=({:.2},{:.2},{:.2},u={:.2}) st={:?} it={} qp={} res=({:.1e},{:.1e},{:.1e},{:.1e}) ms={:.1} cmd={:.2?} viol={:?}", z[0], z[1], z[2], z[3], plan.status, r.iterations, r.qp_iterations, r.res_stat, r.res_eq, r.res_ineq, r.res_comp, plan.plan_ms, plan.command, r.violations().next());
-        }
-        let f = Input::from_row_slice(&plan.command);
-        for _ in 0..4 { z = vessel::rk4_step(&z, &f, 0.05); }
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    let (hw, res) = (6.0, 0.2);
+    let map = Arc::new(OccupancyGrid::from_fn((140.0 / res) as usize, ((2.0 * hw + 4.0) / res) as usize, res, [-20.0, -hw - 2.0, 0.0], |_, y| y.abs() > hw)?);
+    let mut settings = PlannerSettings::default();
+    settings.sqp.max_iter = 300;
+    if args.iter().any(|a| a == "zero") {
+        settings.cold_start = ColdStartPolicy::ZeroThrustRollout;
     }
+    if args.iter().any(|a| a == "filter") {
+        settings.sqp.globalization = mpc_runtime::sqp::Globalization::Filter;
+    }
+    if args.iter().any(|a| a == "all-rows") {
+        settings.row_activation_distance = 1e6;
+    }
+    let mut planner = Planner::new(&[[0.0, 0.0], [50.0, 0.0], [100.0, 0.0]], map, settings)?;
+    let z = State::from_row_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+    let cut_in = ObservedVessel { id: 1, x: 1.5, y: 0.0, heading: std::f64::consts::FRAC_PI_2, vx: 0.0, vy: 0.5, length: 4.0, width: 1.6, kind: VesselKind::Motorboat };
+    let plan = planner.plan(&z, &[cut_in]);
+    println!("status {:?} cold {:?} rows removed {} work {:?} plan {:.1} ms slack {:.3}", plan.status, plan.cold_start, plan.rows_removed, plan.work, plan.plan_ms, plan.max_slack);
+    for r in planner.solver().iteration_log() {
+        println!(
+            "it {:3} stat {:.1e} eq {:.1e} ineq {:.1e} comp {:.1e} obj {:10.3} viol {:.2e} step {:.3} trials {} qp {} {:?}{}",
+            r.iteration, r.res_stat, r.res_eq, r.res_ineq, r.res_comp, r.objective, r.violation, r.step, r.trials, r.qp_iterations, r.qp_status, if r.qp_fallback { " (fallback)" } else { "" }
+        );
+    }
+    Ok(())
 }

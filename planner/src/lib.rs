@@ -36,4 +36,4 @@ pub mod vessel;
 pub mod world;
 
 pub use controller::{CommandSource, ComputeModel, ControlOutput, ControlStatus, Controller, PlanWork, ScenarioContext};
-pub use mpcc::{Method, Plan, PlanStatus, Planner, PlannerController, PlannerError, PlannerSettings, Weights};
+pub use mpcc::{ColdStartPolicy, FallbackPolicy, Method, Plan, PlanFailure, PlanStatus, Planner, PlannerController, PlannerError, PlannerSettings, Weights};

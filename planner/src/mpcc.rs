@@ -2,9 +2,12 @@
 //! `ra_mpcc` solver (`models/ra_mpcc.py`).
 //!
 //! Each plan (5 Hz, as in the paper):
-//! 1. check the measured state; project it on the global path to get theta_0;
-//! 2. warm start: shift the previous plan by one control period (0.2 s = 0.4 tau), or, with
-//!    no valid previous plan, roll the model out with zero thrust (as `bench_problem.md`);
+//! 1. check the measured state; project it on the global path to get theta_0; put the
+//!    measured heading on the 2 pi branch of the guess (the simulator wraps it to (-pi, pi]);
+//! 2. the initial guess: the previous plan (or the last iterate of a failed solve) shifted by
+//!    one control period; with neither, the stale plan's remainder; with nothing at all, a
+//!    cold start: a closed-loop rollout of the model along the path that clears the predicted
+//!    vessels ([`cold_start`]);
 //! 3. per stage k, the path segment containing the guess's theta_k ("pick from the previous
 //!    plan": exact on each segment, and the guess moves by less than one segment per plan, so
 //!    no blending is needed — `ReferencePath::stage_segments_into`);
@@ -12,11 +15,21 @@
 //!    by kind, length or the crossing rule) and predicted with constant velocity to t + k tau;
 //! 5. per stage and disc, half-planes from the occupancy grid around the guess's disc
 //!    positions (nearest occupied points, `static_obstacles.rs`);
-//! 6. solve the SQP; on failure or an invalid state the command is zero thrust (the paper's
-//!    fallback), the failure is reported and the next plan starts cold.
+//! 6. rows that cannot matter in this plan (empty obstacle slots, filler half-planes, a vessel
+//!    or a quay more than `row_activation_distance` from the guess) get infinite bounds, which
+//!    removes them, their slacks and their complementarity pairs from the interior-point
+//!    method; the solution is checked against every removed row afterwards;
+//! 7. solve the SQP within the deterministic budget ([`PlannerSettings::budget_iterations`]);
+//!    on failure the command comes from the [`FallbackPolicy`]: the remainder of the last
+//!    feasible plan while it clears the current predictions, else zero thrust.
 //!
 //! LMPCC is the same problem with the Gaussian centred on the obstacle (c = d = 0) and no
 //! right-of-way cost: only run-time parameters differ ([`Method::Lmpcc`]).
+
+mod cold_start;
+mod stale;
+
+pub use cold_start::{quay_clearance, ColdStartChoice, PredictedVessel};
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -24,21 +37,30 @@ use std::time::Instant;
 use mpc_runtime::sqp::{OcpProblem, SqpError, SqpReport, SqpSettings, SqpSolver, SqpStatus};
 use thiserror::Error;
 
+use crate::controller::{CommandSource, ComputeModel, ControlOutput, ControlStatus, Controller, PlanWork, ScenarioContext};
+use crate::geometry::wrap_angle;
 use crate::map::OccupancyGrid;
 use crate::path::{PathError, ReferencePath, SegmentCoeffs};
-use crate::regulation::RegulationParams;
-use crate::controller::{CommandSource, ControlOutput, ControlStatus, Controller, PlanWork, ScenarioContext};
+use crate::regulation::{RegulationError, RegulationParams};
 use crate::situation::{assess, Encounter, Kinematics, Priority};
 use crate::solvers::ra_mpcc;
 use crate::static_obstacles::{halfplanes_for_disc, HalfPlane, HalfPlaneError, HalfPlaneSettings};
 use crate::vessel::{self, State};
 use crate::world::{ObservedVessel, ThrustCommand};
+use cold_start::ColdStartInput;
+use stale::StalePlan;
 
 /// Obstacle slots of the planner model.
 pub const MAX_OBSTACLES: usize = 6;
 /// Half-planes per disc of the planner model.
 pub const HALFPLANES_PER_DISC: usize = 3;
+/// Footprint discs of the Roboat.
+const DISCS: usize = 3;
 const N: usize = ra_mpcc::N;
+const NX: usize = ra_mpcc::NX;
+const NU: usize = ra_mpcc::NU;
+const THETA: usize = ra_mpcc::state::THETA;
+const PSI: usize = ra_mpcc::state::PSI;
 
 /// Lateral spread factor h of the J_HO Gaussian used by the planner (sigma_y = h (b_o + r_disc)).
 ///
@@ -93,6 +115,29 @@ impl Default for Weights {
     }
 }
 
+/// What the planner commands after a failed or over-budget solve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum FallbackPolicy {
+    /// Fail operational: keep executing the remainder of the last feasible plan (zero-order
+    /// hold of its inputs, for at most its horizon) while its predicted trajectory clears the
+    /// current predictions of the other vessels and the quays; zero thrust only when no such
+    /// remainder exists. The next solve is warm-started, never cold while a plan exists.
+    #[default]
+    StalePlan,
+    /// The paper's rule (section IV-A): zero thrust, and the next plan starts cold.
+    ZeroThrust,
+}
+
+/// The initial guess of a plan that has no previous plan to start from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum ColdStartPolicy {
+    /// A closed-loop rollout along the path that clears the predicted vessels ([`ColdStartChoice`]).
+    #[default]
+    PathRollout,
+    /// The model rolled out with zero thrust from the measured state (`bench_problem.md`).
+    ZeroThrustRollout,
+}
+
 /// Planner settings. `Default` is RA-MPCC at the paper's 5 Hz.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlannerSettings {
@@ -105,6 +150,10 @@ pub struct PlannerSettings {
     pub weights: Weights,
     /// Reference surge speed u_ref [m/s].
     pub reference_speed: f64,
+    /// Give the solver the speed parameter that makes the open-water optimum equal
+    /// `reference_speed` (see [`PlannerSettings::speed_parameter`]); false: the paper's u_ref
+    /// as is, which cruises at 1.12 m/s for 1.2 m/s.
+    pub compensate_cruise_speed: bool,
     /// Collision safety margin delta [m] (eqs. 10-11).
     pub delta: f64,
     /// Planning period [s] (0.2 s = 5 Hz).
@@ -117,10 +166,30 @@ pub struct PlannerSettings {
     pub thrust_limit: f64,
     /// Half-plane search around each predicted disc.
     pub halfplanes: HalfPlaneSettings,
+    /// A collision row whose vessel or half-plane is farther than this from the guess's disc
+    /// at that stage (beyond the margin) is removed from the QP (infinite bounds) [m]; the
+    /// solution is checked against it afterwards (and re-solved with it if it is violated).
+    pub row_activation_distance: f64,
     /// A plan that hit an iteration or time limit is still used when its dynamics defect and
     /// hard-bound violation are below this (inf-norm).
     pub feasibility_tol: f64,
-    /// SQP settings.
+    /// After a failed or over-budget solve.
+    pub fallback: FallbackPolicy,
+    /// The guess when there is no plan to start from.
+    pub cold_start: ColdStartPolicy,
+    /// After a failed solve whose last iterate is dynamically consistent (defect below
+    /// `resume_tol`), warm-start the next solve from that iterate rather than from the stale
+    /// plan: the work already done is kept, so a plan that needs more iterations than one
+    /// period's budget converges over two periods instead of failing again from the same point.
+    pub resume_failed_iterate: bool,
+    /// Dynamics defect (inf-norm) below which a failed iterate is resumed.
+    pub resume_tol: f64,
+    /// The compute model: `cpu_slowdown` divides the SQP-iteration budget; `wall_clock_limit`
+    /// also applies `sqp.max_time`.
+    pub compute: ComputeModel,
+    /// SQP settings. `max_iter` is the per-plan iteration budget on the reference machine
+    /// (divided by `compute.cpu_slowdown`); `max_time` is the real-time limit of a deployment,
+    /// used only with `compute.wall_clock_limit`.
     pub sqp: SqpSettings,
 }
 
@@ -135,8 +204,9 @@ impl PlannerSettings {
         // `PLANNER_SPREAD_H`.
         let regulation = RegulationParams { h: PLANNER_SPREAD_H, ..base };
         let sqp = SqpSettings {
-            // A plan must be ready within the 0.2 s period; more iterations than this means
-            // the problem changed too much and the fallback is the honest answer.
+            // The deterministic budget: warm-started plans need 2-6 iterations; 40 covers the
+            // cold starts and re-plans after a vessel appears. The wall-clock limit applies
+            // only with `compute.wall_clock_limit` (a boat, or an evaluation that asks for it).
             max_iter: 40,
             max_time: Some(std::time::Duration::from_millis(150)),
             ..SqpSettings::default()
@@ -146,14 +216,54 @@ impl PlannerSettings {
             regulation,
             weights: Weights::default(),
             reference_speed: 1.2,
+            compensate_cruise_speed: true,
             delta: 0.2,
             control_period: 0.2,
             obstacle_range: 60.0,
             projection_window: 5.0,
             thrust_limit: vessel::F_MAX,
             halfplanes: HalfPlaneSettings::default(),
+            row_activation_distance: 5.0,
             feasibility_tol: 1e-4,
+            fallback: FallbackPolicy::StalePlan,
+            cold_start: ColdStartPolicy::PathRollout,
+            resume_failed_iterate: true,
+            resume_tol: 1e-2,
+            compute: ComputeModel::default(),
             sqp,
+        }
+    }
+
+    /// The paper's configuration for replication: zero-thrust fallback and cold restart,
+    /// u_ref given to the solver as is.
+    pub fn paper(method: Method) -> Self {
+        Self { fallback: FallbackPolicy::ZeroThrust, resume_failed_iterate: false, compensate_cruise_speed: false, ..Self::for_method(method) }
+    }
+
+    /// SQP iterations allowed per plan: `sqp.max_iter / compute.cpu_slowdown`, at least 1.
+    /// Deterministic: a plan's work never depends on the host's speed or load.
+    pub fn budget_iterations(&self) -> usize {
+        ((self.sqp.max_iter as f64 / self.compute.cpu_slowdown).floor() as usize).max(1)
+    }
+
+    /// The SQP settings the solver runs with: the scaled iteration budget, and `max_time` only
+    /// with the wall-clock limit.
+    pub fn effective_sqp(&self) -> SqpSettings {
+        SqpSettings { max_iter: self.budget_iterations(), max_time: if self.compute.wall_clock_limit { self.sqp.max_time } else { None }, ..self.sqp }
+    }
+
+    /// The surge-speed parameter given to the solver. In open water the stage cost in surge is
+    /// `Qv (u_ref - u)^2 + Qf (f1^2 + f2^2)` and holding speed u against the drag D_u u needs
+    /// f1 = f2 = D_u u / 2, so the optimum is `u* = Qv u_ref / (Qv + Qf D_u^2 / 2)`: 1.116 m/s
+    /// for u_ref = 1.2 with the paper's weights (Qv = 12, Qf = 0.05, D_u = 6). The lag error
+    /// does not change it (theta' = u keeps it at zero on a straight path). Compensated, the
+    /// parameter is `u_ref (Qv + Qf D_u^2 / 2) / Qv` and the ego cruises at u_ref.
+    pub fn speed_parameter(&self) -> f64 {
+        let w = &self.weights;
+        if self.compensate_cruise_speed && w.q_v > 0.0 {
+            self.reference_speed * (w.q_v + w.q_f * vessel::D[0] * vessel::D[0] / 2.0) / w.q_v
+        } else {
+            self.reference_speed
         }
     }
 
@@ -172,6 +282,11 @@ impl PlannerSettings {
         pos("projection_window", self.projection_window)?;
         pos("thrust_limit", self.thrust_limit)?;
         pos("feasibility_tol", self.feasibility_tol)?;
+        pos("resume_tol", self.resume_tol)?;
+        pos("row_activation_distance", self.row_activation_distance)?;
+        if !(self.compute.cpu_slowdown.is_finite() && self.compute.cpu_slowdown >= 1.0) {
+            return Err(PlannerError::InvalidSetting { name: "compute.cpu_slowdown", value: self.compute.cpu_slowdown });
+        }
         if !(self.delta.is_finite() && self.delta >= 0.0) {
             return Err(PlannerError::InvalidSetting { name: "delta", value: self.delta });
         }
@@ -181,7 +296,7 @@ impl PlannerSettings {
                 return Err(PlannerError::InvalidSetting { name, value: v });
             }
         }
-        self.regulation.validate().map_err(|e| PlannerError::Regulation(e.to_string()))?;
+        self.regulation.validate()?;
         self.halfplanes.validate()?;
         self.sqp.validate()?;
         Ok(())
@@ -210,23 +325,85 @@ pub enum PlannerError {
     },
     /// Regulation parameters invalid.
     #[error("regulation parameters: {0}")]
-    Regulation(String),
+    Regulation(#[from] RegulationError),
     /// Half-plane settings invalid.
     #[error("half-plane settings: {0}")]
     HalfPlanes(#[from] HalfPlaneError),
     /// Solver construction failed.
     #[error("solver: {0}")]
     Solver(#[from] SqpError),
+    /// The generated model lacks a constraint row the planner sets.
+    #[error("model `ra_mpcc` has no constraint row `{0}`")]
+    MissingRow(String),
+}
+
+/// Why a plan produced no usable trajectory (a status, carried by [`PlanStatus`]).
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum PlanFailure {
+    /// The SQP-iteration budget ran out before a feasible iterate was reached.
+    #[error("over budget: {iterations} SQP iterations (budget {budget}) without a feasible iterate (dynamics {res_eq:.1e}, bounds {res_ineq:.1e})")]
+    OverBudget {
+        /// SQP iterations done.
+        iterations: usize,
+        /// The budget.
+        budget: usize,
+        /// Dynamics defect of the last iterate.
+        res_eq: f64,
+        /// Hard-bound violation of the last iterate.
+        res_ineq: f64,
+    },
+    /// The wall-clock limit (deployment mode) stopped the SQP before a feasible iterate.
+    #[error("wall-clock limit after {iterations} SQP iterations without a feasible iterate (dynamics {res_eq:.1e}, bounds {res_ineq:.1e})")]
+    WallClock {
+        /// SQP iterations done.
+        iterations: usize,
+        /// Dynamics defect of the last iterate.
+        res_eq: f64,
+        /// Hard-bound violation of the last iterate.
+        res_ineq: f64,
+    },
+    /// The SQP stopped for another reason (QP failure, infeasible linearisation, line search).
+    #[error("SQP status {status:?} after {iterations} iterations (dynamics {res_eq:.1e}, bounds {res_ineq:.1e})")]
+    NotConverged {
+        /// The SQP's status.
+        status: SqpStatus,
+        /// SQP iterations done.
+        iterations: usize,
+        /// Dynamics defect of the last iterate.
+        res_eq: f64,
+        /// Hard-bound violation of the last iterate.
+        res_ineq: f64,
+    },
+    /// A hard solver error (non-finite kernel output, bad data); the message of the
+    /// [`SqpError`].
+    #[error("solver error: {0}")]
+    Solver(String),
+    /// The half-plane search failed.
+    #[error("half-planes: {0}")]
+    HalfPlanes(#[from] HalfPlaneError),
+}
+
+impl From<SqpError> for PlanFailure {
+    fn from(e: SqpError) -> Self {
+        PlanFailure::Solver(e.to_string())
+    }
+}
+
+impl From<mpc_runtime::KernelError> for PlanFailure {
+    fn from(e: mpc_runtime::KernelError) -> Self {
+        PlanFailure::Solver(format!("parameters: {e:?}"))
+    }
 }
 
 /// Outcome of one plan.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PlanStatus {
-    /// The SQP converged; the command is its first input.
+    /// A usable plan (converged, or stopped at a limit with a feasible iterate); the command is
+    /// its first input.
     Ok,
-    /// The SQP did not converge (or failed hard); the command is zero thrust.
-    SolverFailure(String),
-    /// The measured state was not finite; the command is zero thrust.
+    /// No usable plan; the command is the fallback (see [`Plan::source`]).
+    SolverFailure(PlanFailure),
+    /// The measured state was not finite; the command is the fallback.
     InvalidState(String),
 }
 
@@ -248,18 +425,77 @@ pub struct Plan {
     pub command: ThrustCommand,
     /// Outcome.
     pub status: PlanStatus,
+    /// Where the command came from (this plan, the stale remainder, zero thrust).
+    pub source: CommandSource,
     /// Predicted poses (x, y, psi) for stages 0..=N (empty after a failure).
     pub predicted: Vec<[f64; 3]>,
     /// Situation and priority of every observed vessel.
     pub obstacles: Vec<ObstacleAssessment>,
-    /// SQP report (default when the solver was not reached).
+    /// SQP report of this plan's solve (default when the solver was not reached; the report
+    /// of the failed attempt after a failure).
     pub report: SqpReport,
+    /// SQP and QP iterations of this plan (both solves when a removed row had to be restored).
+    pub work: PlanWork,
+    /// The cold-start guess, when this plan started cold.
+    pub cold_start: Option<ColdStartChoice>,
+    /// Collision rows removed from the QP (summed over stages).
+    pub rows_removed: usize,
     /// Wall time of the whole plan (assembly + solve) [ms].
     pub plan_ms: f64,
     /// Wall time of the SQP alone [ms].
     pub solve_ms: f64,
     /// Largest slack of the softened collision constraints in the plan [m-ish, row units].
     pub max_slack: f64,
+}
+
+/// Where the next solve starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Guess {
+    /// The solver's iterate (a solution or a resumable failed iterate), shifted one period.
+    ShiftIterate,
+    /// The stale plan's remainder.
+    StalePlan,
+    /// A cold-start rollout.
+    Cold,
+}
+
+/// Row indices of the collision constraints in the model (the same order in h and h_N).
+#[derive(Debug, Clone)]
+struct RowMap {
+    /// `ellipse[obs=i,disc=j]`.
+    ellipse: [[usize; DISCS]; MAX_OBSTACLES],
+    /// `halfplane[w=w,disc=j]`.
+    halfplane: [[usize; DISCS]; HALFPLANES_PER_DISC],
+    /// Per row: one of the above (only those are ever removed).
+    collision: Vec<bool>,
+}
+
+impl RowMap {
+    fn from_model() -> Result<Self, PlannerError> {
+        let find = |name: String| -> Result<usize, PlannerError> {
+            let stage = ra_mpcc::INFO.stage_constraints.iter().position(|c| c.name == name);
+            let terminal = ra_mpcc::INFO.terminal_constraints.iter().position(|c| c.name == name);
+            match (stage, terminal) {
+                (Some(a), Some(b)) if a == b => Ok(a),
+                _ => Err(PlannerError::MissingRow(name)),
+            }
+        };
+        let mut m = RowMap { ellipse: [[0; DISCS]; MAX_OBSTACLES], halfplane: [[0; DISCS]; HALFPLANES_PER_DISC], collision: vec![false; ra_mpcc::NH.max(ra_mpcc::NH_E)] };
+        for i in 0..MAX_OBSTACLES {
+            for j in 0..DISCS {
+                m.ellipse[i][j] = find(format!("ellipse[obs={i},disc={j}]"))?;
+            }
+        }
+        for w in 0..HALFPLANES_PER_DISC {
+            for j in 0..DISCS {
+                m.halfplane[w][j] = find(format!("halfplane[w={w},disc={j}]"))?;
+            }
+        }
+        for &r in m.ellipse.iter().flatten().chain(m.halfplane.iter().flatten()) {
+            m.collision[r] = true;
+        }
+        Ok(m)
+    }
 }
 
 /// The RA-MPCC / LMPCC planner.
@@ -269,15 +505,32 @@ pub struct Planner {
     problem: OcpProblem,
     path: ReferencePath,
     map: Arc<OccupancyGrid>,
-    /// Whether the solver holds a valid previous plan to shift.
-    warm: bool,
+    /// Where the next solve starts.
+    guess: Guess,
     theta: f64,
+    /// Whether `theta` comes from a previous plan (projection near it) or not (global search).
+    theta_known: bool,
     params: Vec<f64>,
     segments: Vec<SegmentCoeffs>,
     planes: Vec<HalfPlane>,
-    /// Scratch for the slack report: [x; u] of one stage and constraint values.
+    rows: RowMap,
+    /// The model's bounds of h_k / h_N per stage (stage-major), before any row is removed.
+    model_lh: Vec<f64>,
+    model_uh: Vec<f64>,
+    /// Per stage, whether each row is in the QP of the current plan.
+    row_on: Vec<bool>,
+    stale: StalePlan,
+    /// Scratch: guess states / inputs, constraint values.
+    gx: Vec<f64>,
+    gu: Vec<f64>,
     xu: Vec<f64>,
     h: Vec<f64>,
+    lb: Vec<f64>,
+    ub: Vec<f64>,
+    predicted_vessels: Vec<PredictedVessel>,
+    /// Conservative running estimate of one interior-point iteration's wall time [ms] (for the
+    /// per-QP cap in wall-clock mode).
+    ipm_ms_estimate: f64,
     name: String,
 }
 
@@ -286,21 +539,41 @@ impl Planner {
     pub fn new(waypoints: &[[f64; 2]], map: Arc<OccupancyGrid>, settings: PlannerSettings) -> Result<Self, PlannerError> {
         settings.validate()?;
         let path = ReferencePath::from_waypoints(waypoints)?;
-        let solver = SqpSolver::new(ra_mpcc::Kernels::new(), settings.sqp)?;
+        let solver = SqpSolver::new(ra_mpcc::Kernels::new(), settings.effective_sqp())?;
         let problem = OcpProblem::new(&ra_mpcc::INFO)?;
+        let (nh, nh_e) = (ra_mpcc::NH, ra_mpcc::NH_E);
+        let mut model_lh = Vec::with_capacity(N * nh + nh_e);
+        let mut model_uh = Vec::with_capacity(N * nh + nh_e);
+        for k in 0..=N {
+            let (lb, ub) = problem.constraint_bounds(k);
+            model_lh.extend_from_slice(lb);
+            model_uh.extend_from_slice(ub);
+        }
         Ok(Planner {
             settings,
             solver,
             problem,
             path,
             map,
-            warm: false,
+            guess: Guess::Cold,
             theta: 0.0,
+            theta_known: false,
             params: vec![0.0; ra_mpcc::NP],
             segments: vec![placeholder_segment(); N + 1],
             planes: vec![HalfPlane::inactive([0.0, 0.0], 100.0); HALFPLANES_PER_DISC],
-            xu: Vec::with_capacity(ra_mpcc::NX + ra_mpcc::NU),
-            h: vec![0.0; ra_mpcc::NH.max(ra_mpcc::NH_E)],
+            rows: RowMap::from_model()?,
+            row_on: vec![true; N * nh + nh_e],
+            model_lh,
+            model_uh,
+            stale: StalePlan::new(N, ra_mpcc::TAU),
+            gx: vec![0.0; (N + 1) * NX],
+            gu: vec![0.0; N * NU],
+            xu: Vec::with_capacity(NX + NU),
+            h: vec![0.0; nh.max(nh_e)],
+            lb: vec![0.0; nh.max(nh_e)],
+            ub: vec![0.0; nh.max(nh_e)],
+            predicted_vessels: Vec::with_capacity(MAX_OBSTACLES),
+            ipm_ms_estimate: 1.0,
             name: settings.method.name().to_string(),
         })
     }
@@ -315,9 +588,35 @@ impl Planner {
         &self.path
     }
 
-    /// Forgets the previous plan: the next plan starts cold.
+    /// The SQP solver (its iterate, iteration log and settings).
+    pub fn solver(&self) -> &SqpSolver<ra_mpcc::Kernels> {
+        &self.solver
+    }
+
+    /// The problem data of the last plan (parameters, bounds with the removed rows).
+    pub fn problem(&self) -> &OcpProblem {
+        &self.problem
+    }
+
+    /// Forgets the previous plan and the stale plan: the next plan starts cold.
     pub fn reset(&mut self) {
-        self.warm = false;
+        self.guess = Guess::Cold;
+        self.theta_known = false;
+        self.stale.forget();
+    }
+
+    /// Interior-point iterations allowed per QP: `sqp.qp.max_iter`, and with the wall-clock
+    /// limit at most what fits in half the limit at the running estimate of one iteration's
+    /// time, so that a single SQP iteration cannot overrun the limit by more than that.
+    pub fn qp_iteration_cap(&self) -> usize {
+        let cap = self.settings.sqp.qp.max_iter;
+        match (self.settings.compute.wall_clock_limit, self.settings.sqp.max_time) {
+            (true, Some(limit)) => {
+                let fit = (0.5 * limit.as_secs_f64() * 1e3 / self.ipm_ms_estimate.max(1e-3)).floor() as usize;
+                fit.clamp(MIN_QP_ITERATIONS.min(cap), cap)
+            }
+            _ => cap,
+        }
     }
 
     /// Plans from the measured state `z` (theta is re-projected on the path) among `others`.
@@ -329,72 +628,146 @@ impl Planner {
             .filter(|o| o.x.is_finite() && o.y.is_finite() && o.heading.is_finite() && o.vx.is_finite() && o.vy.is_finite())
             .map(|o| ObstacleAssessment { id: o.id, encounter: assess(&ego, o), in_solver: false })
             .collect();
-        if let Some(i) = (0..6).find(|&i| !z[i].is_finite()) {
-            self.warm = false;
-            return self.fallback(PlanStatus::InvalidState(format!("state component {i} is not finite")), obstacles, t_start);
+        let order = self.solver_order(&mut obstacles);
+        self.predicted_vessels.clear();
+        for &i in &order {
+            if let Some(o) = others.iter().find(|o| o.id == obstacles[i].id) {
+                let (a, b) = o.ellipse_axes();
+                self.predicted_vessels.push(PredictedVessel { x: o.x, y: o.y, vx: o.vx, vy: o.vy, heading: o.heading, a, b });
+            }
         }
-        match self.plan_inner(z, others, &mut obstacles) {
+        if let Some(i) = (0..6).find(|&i| !z[i].is_finite()) {
+            let status = PlanStatus::InvalidState(format!("state component {i} is not finite"));
+            return self.fallback(status, obstacles, SqpReport::default(), PlanWork::default(), t_start);
+        }
+        match self.plan_inner(z, others, &obstacles, &order) {
             Ok(mut plan) => {
                 plan.obstacles = obstacles;
                 plan.plan_ms = t_start.elapsed().as_secs_f64() * 1e3;
                 plan
             }
-            Err(msg) => {
-                self.warm = false;
-                self.fallback(PlanStatus::SolverFailure(msg), obstacles, t_start)
-            }
+            Err((failure, report, work)) => self.fallback(PlanStatus::SolverFailure(failure), obstacles, report, work, t_start),
         }
     }
 
-    fn fallback(&self, status: PlanStatus, obstacles: Vec<ObstacleAssessment>, t_start: Instant) -> Plan {
-        Plan {
-            command: [0.0; 4],
-            status,
-            predicted: Vec::new(),
-            obstacles,
-            report: SqpReport::default(),
-            plan_ms: t_start.elapsed().as_secs_f64() * 1e3,
-            solve_ms: 0.0,
-            max_slack: 0.0,
-        }
-    }
-
-    fn plan_inner(&mut self, z: &State, others: &[ObservedVessel], obstacles: &mut [ObstacleAssessment]) -> Result<Plan, String> {
-        let tau = ra_mpcc::TAU;
-        let err = |e: SqpError| e.to_string();
-        // theta_0: the projection near the previous progress (no jumps across junctions).
-        let guess = if self.warm { self.theta } else { self.path.project([z[0], z[1]], 0.0, self.path.length() + 1.0) };
-        self.theta = self.path.project([z[0], z[1]], guess, self.settings.projection_window);
-        let mut x0 = [0.0; vessel::NX];
-        x0.copy_from_slice(z.as_slice());
-        x0[ra_mpcc::state::THETA] = self.theta;
-        self.problem.set_x0(&x0).map_err(err)?;
-
-        // Warm start (shifted previous plan) or a zero-thrust rollout, then make the guess
-        // start at the measured state so segment and half-plane selection use fresh data.
-        if self.warm {
-            self.solver.shift_fraction(self.settings.control_period / tau).map_err(err)?;
-        } else {
-            self.write_stage_params_defaults()?;
-            self.solver.set_initial_guess_rollout(&self.problem, &[0.0; 4]).map_err(err)?;
-        }
-        let thetas: Vec<f64> = (0..=N)
-            .map(|k| if self.warm { self.solver.x(k)[ra_mpcc::state::THETA] - self.solver.x(0)[ra_mpcc::state::THETA] + self.theta } else { self.solver.x(k)[ra_mpcc::state::THETA] })
-            .collect();
-        self.path.stage_segments_into(&thetas, &mut self.segments);
-
-        // The nearest vessels within range get the solver's obstacle slots.
-        let mut order: Vec<usize> = (0..obstacles.len())
-            .filter(|&i| obstacles[i].encounter.ego_view.distance <= self.settings.obstacle_range)
-            .collect();
+    /// The nearest vessels within range get the solver's obstacle slots (indices into
+    /// `obstacles`, nearest first).
+    fn solver_order(&self, obstacles: &mut [ObstacleAssessment]) -> Vec<usize> {
+        let mut order: Vec<usize> = (0..obstacles.len()).filter(|&i| obstacles[i].encounter.ego_view.distance <= self.settings.obstacle_range).collect();
         order.sort_by(|&a, &b| obstacles[a].encounter.ego_view.distance.total_cmp(&obstacles[b].encounter.ego_view.distance));
         order.truncate(MAX_OBSTACLES);
         for &i in &order {
             obstacles[i].in_solver = true;
         }
+        order
+    }
+
+    /// The command after a failed plan, by the fallback policy, and where the next solve starts.
+    fn fallback(&mut self, status: PlanStatus, obstacles: Vec<ObstacleAssessment>, report: SqpReport, work: PlanWork, t_start: Instant) -> Plan {
+        let mut command = [0.0; 4];
+        let mut source = CommandSource::ZeroThrust;
+        match self.settings.fallback {
+            FallbackPolicy::ZeroThrust => {
+                // The paper: zero thrust, and the next plan starts from scratch.
+                self.stale.forget();
+                self.guess = Guess::Cold;
+                self.theta_known = false;
+            }
+            FallbackPolicy::StalePlan => {
+                self.stale.age_ticks += 1;
+                let t0 = self.stale.age_ticks as f64 * self.settings.control_period;
+                let inflate_vessels = vessel::R_DISC + 0.5 * self.settings.delta;
+                if self.stale.remainder_clear(t0, &self.predicted_vessels, &self.map, inflate_vessels, vessel::R_DISC) {
+                    let lim = self.settings.thrust_limit;
+                    command = self.stale.input_at(t0).map(|f| f.clamp(-lim, lim));
+                    source = CommandSource::StalePlan { age_ticks: self.stale.age_ticks };
+                } else {
+                    self.stale.forget();
+                }
+                let resumable = matches!(status, PlanStatus::SolverFailure(ref f) if !matches!(f, PlanFailure::Solver(_) | PlanFailure::HalfPlanes(_)))
+                    && self.settings.resume_failed_iterate
+                    && report.res_eq <= self.settings.resume_tol
+                    && self.solver.states().iter().chain(self.solver.inputs()).all(|v| v.is_finite());
+                self.guess = if resumable {
+                    Guess::ShiftIterate
+                } else if self.stale.is_valid() {
+                    Guess::StalePlan
+                } else {
+                    Guess::Cold
+                };
+            }
+        }
+        Plan {
+            command,
+            status,
+            source,
+            predicted: Vec::new(),
+            obstacles,
+            report,
+            work,
+            cold_start: None,
+            rows_removed: 0,
+            plan_ms: t_start.elapsed().as_secs_f64() * 1e3,
+            solve_ms: report.timing.total * 1e3,
+            max_slack: 0.0,
+        }
+    }
+
+    fn plan_inner(&mut self, z: &State, others: &[ObservedVessel], obstacles: &[ObstacleAssessment], order: &[usize]) -> Result<Plan, (PlanFailure, SqpReport, PlanWork)> {
+        let no_solve = |e: PlanFailure| (e, SqpReport::default(), PlanWork::default());
+        let tau = ra_mpcc::TAU;
+        // theta_0: the projection near the previous progress (no jumps across junctions).
+        let guess = if self.theta_known { self.theta } else { self.path.project([z[0], z[1]], 0.0, self.path.length() + 1.0) };
+        let window = if self.theta_known { self.settings.projection_window } else { self.path.length() + 1.0 };
+        self.theta = self.path.project([z[0], z[1]], guess, window);
+        self.theta_known = true;
+        let mut x0 = [0.0; NX];
+        x0.copy_from_slice(z.as_slice());
+        x0[THETA] = self.theta;
+
+        // The initial guess.
+        let mut cold = None;
+        match self.guess {
+            Guess::ShiftIterate => self.solver.shift_fraction(self.settings.control_period / tau).map_err(|e| no_solve(e.into()))?,
+            Guess::StalePlan => {
+                let t0 = (self.stale.age_ticks + 1) as f64 * self.settings.control_period;
+                self.stale.shifted_guess(t0, &mut self.gx, &mut self.gu);
+                self.solver.set_initial_guess(&self.gx, &self.gu).map_err(|e| no_solve(e.into()))?;
+            }
+            Guess::Cold if self.settings.cold_start == ColdStartPolicy::ZeroThrustRollout => {
+                self.problem.set_x0(&x0).map_err(|e| no_solve(e.into()))?;
+                self.solver.set_initial_guess_rollout(&self.problem, &[0.0; NU]).map_err(|e| no_solve(e.into()))?;
+            }
+            Guess::Cold => {
+                let input = ColdStartInput {
+                    path: &self.path,
+                    map: &self.map,
+                    vessels: &self.predicted_vessels,
+                    reference_speed: self.settings.reference_speed,
+                    thrust_limit: self.settings.thrust_limit,
+                    inflate: vessel::R_DISC + self.settings.delta,
+                    tau,
+                    n: N,
+                };
+                cold = Some(cold_start::rollout_guess(&input, &State::from_row_slice(&x0), &mut self.gx, &mut self.gu));
+                self.solver.set_initial_guess(&self.gx, &self.gu).map_err(|e| no_solve(e.into()))?;
+            }
+        }
+        // The measured heading on the 2 pi branch of the guess (the plant wraps it), and the
+        // progress relative to the guess's stage 0.
+        let psi_guess = self.solver.x(0)[PSI];
+        x0[PSI] = psi_guess + wrap_angle(z[2] - psi_guess);
+        self.problem.set_x0(&x0).map_err(|e| no_solve(e.into()))?;
+        let theta_shift = self.theta - self.solver.x(0)[THETA];
+        let thetas: Vec<f64> = (0..=N).map(|k| self.solver.x(k)[THETA] + theta_shift).collect();
+        self.path.stage_segments_into(&thetas, &mut self.segments);
 
         let reg = self.settings.regulation;
         let w = self.settings.weights;
+        let u_ref = self.settings.speed_parameter();
+        let activation = self.settings.row_activation_distance;
+        let inflate = vessel::R_DISC + self.settings.delta;
+        let mut rows_removed = 0;
         for k in 0..=N {
             let mut p = ra_mpcc::Params::default();
             let seg = &self.segments[k];
@@ -402,13 +775,19 @@ impl Planner {
             (p.ay, p.by, p.cy, p.dy) = (seg.ay, seg.by, seg.cy, seg.dy);
             p.theta_start = seg.theta_start;
             (p.q_c, p.q_l, p.q_v, p.q_f, p.q_s) = (w.q_c, w.q_l, w.q_v, w.q_f, w.q_s);
-            p.u_ref = self.settings.reference_speed;
+            p.u_ref = u_ref;
             (p.q_ho, p.q_row) = (reg.q_ho, reg.q_row);
             (p.ho_c, p.ho_d, p.ho_g, p.ho_h, p.row_e, p.row_f) = (reg.c, reg.d, reg.g, reg.h, reg.e, reg.f);
             p.delta = self.settings.delta;
             let t_k = k as f64 * tau;
+            let xk = self.solver.x(k);
+            let discs = vessel::disc_centres(xk[0], xk[1], xk[2]);
+            let base = if k < N { k * ra_mpcc::NH } else { N * ra_mpcc::NH };
+            // Rows of this stage start removed; each one that can matter is switched on.
+            let nrows = if k < N { ra_mpcc::NH } else { ra_mpcc::NH_E };
+            self.row_on[base..base + nrows].fill(false);
             for (slot, &i) in order.iter().enumerate() {
-                let o = others.iter().find(|o| o.id == obstacles[i].id).copied().ok_or("obstacle vanished")?;
+                let Some(o) = others.iter().find(|o| o.id == obstacles[i].id) else { continue };
                 let (xo, yo) = o.predict(t_k);
                 let (a, b) = o.ellipse_axes();
                 p.obs_x[slot] = xo;
@@ -417,28 +796,56 @@ impl Planner {
                 p.obs_a[slot] = a;
                 p.obs_b[slot] = b;
                 p.obs_priority[slot] = priority_flag(&obstacles[i].encounter.priority, self.settings.method);
+                let pv = PredictedVessel { x: o.x, y: o.y, vx: o.vx, vy: o.vy, heading: o.heading, a, b };
+                for (j, c) in discs.iter().enumerate() {
+                    if pv.clearance(*c, t_k, inflate) <= activation {
+                        self.row_on[base + self.rows.ellipse[slot][j]] = true;
+                    }
+                }
             }
             // Half-planes around each disc of the guess at this stage.
-            let xk = self.solver.x(k);
-            let discs = vessel::disc_centres(xk[0], xk[1], xk[2]);
             for (j, c) in discs.iter().enumerate() {
-                halfplanes_for_disc(&self.map, *c, &self.settings.halfplanes, &mut self.planes).map_err(|e| e.to_string())?;
+                halfplanes_for_disc(&self.map, *c, &self.settings.halfplanes, &mut self.planes).map_err(|e| no_solve(e.into()))?;
                 for (wi, hp) in self.planes.iter().enumerate() {
                     let idx = j * HALFPLANES_PER_DISC + wi;
                     p.hp_nx[idx] = hp.n[0];
                     p.hp_ny[idx] = hp.n[1];
                     p.hp_beta[idx] = hp.beta;
+                    if hp.active && hp.margin(*c) - inflate <= activation {
+                        self.row_on[base + self.rows.halfplane[wi][j]] = true;
+                    }
                 }
             }
-            p.write_to(&mut self.params).map_err(|e| e.to_string())?;
-            self.problem.set_params(k, &self.params).map_err(err)?;
+            p.write_to(&mut self.params).map_err(|e| no_solve(e.into()))?;
+            self.problem.set_params(k, &self.params).map_err(|e| no_solve(e.into()))?;
+            rows_removed += self.apply_row_bounds(k).map_err(|e| no_solve(e.into()))?;
         }
 
+        self.solver.set_settings(SqpSettings { qp: mpc_runtime::qp::QpSettings { max_iter: self.qp_iteration_cap(), ..self.settings.sqp.qp }, ..self.settings.effective_sqp() }).map_err(|e| no_solve(e.into()))?;
         let t_solve = Instant::now();
-        let result = self.solver.solve(&self.problem).map(|r| *r);
+        let mut report = *self.solver.solve(&self.problem).map_err(|e| no_solve(e.into()))?;
+        let mut work = PlanWork { sqp_iterations: report.iterations, qp_iterations: report.qp_iterations };
+        // A removed row that the solution violates goes back in, and the plan is solved again
+        // from where it is, with what is left of the budget.
+        let (_, restored) = self.slack_and_restore();
+        if restored > 0 {
+            let left = self.settings.budget_iterations().saturating_sub(report.iterations).max(1);
+            self.solver.set_settings(SqpSettings { max_iter: left, ..*self.solver.settings() }).map_err(|e| no_solve(e.into()))?;
+            rows_removed = 0;
+            for k in 0..=N {
+                rows_removed += self.apply_row_bounds(k).map_err(|e| no_solve(e.into()))?;
+            }
+            let second = *self.solver.solve(&self.problem).map_err(|e| no_solve(e.into()))?;
+            work.sqp_iterations += second.iterations;
+            work.qp_iterations += second.qp_iterations;
+            report = second;
+        }
         let solve_ms = t_solve.elapsed().as_secs_f64() * 1e3;
-        let report = result.map_err(err)?;
-        // The paper's rule (section IV-A): the zero command is for "no feasible solution within
+        if work.qp_iterations > 0 {
+            let per = report.timing.qp * 1e3 / report.qp_iterations.max(1) as f64;
+            self.ipm_ms_estimate = per.max(0.9 * self.ipm_ms_estimate);
+        }
+        // The paper's rule (section IV-A): the fallback is for "no feasible solution within
         // the maximum number of iterations". An iterate that stopped on an iteration or time
         // limit but satisfies the dynamics and every hard bound is such a feasible plan (soft
         // rows are feasible by construction); it is used and its status kept in the report.
@@ -449,72 +856,100 @@ impl Planner {
             _ => false,
         };
         if !usable {
-            return Err(format!(
-                "SQP status {:?} after {} iterations (eq {:.1e}, ineq {:.1e})",
-                report.status, report.iterations, report.res_eq, report.res_ineq
-            ));
+            let failure = match report.status {
+                SqpStatus::MaxIterations => PlanFailure::OverBudget { iterations: work.sqp_iterations, budget: self.settings.budget_iterations(), res_eq: report.res_eq, res_ineq: report.res_ineq },
+                SqpStatus::MaxTime => PlanFailure::WallClock { iterations: work.sqp_iterations, res_eq: report.res_eq, res_ineq: report.res_ineq },
+                status => PlanFailure::NotConverged { status, iterations: work.sqp_iterations, res_eq: report.res_eq, res_ineq: report.res_ineq },
+            };
+            return Err((failure, report, work));
         }
-        self.warm = true;
+        self.guess = Guess::ShiftIterate;
+        self.stale.store(self.solver.states(), self.solver.inputs());
         let lim = self.settings.thrust_limit;
         let u0 = self.solver.u(0);
         let command = [u0[0].clamp(-lim, lim), u0[1].clamp(-lim, lim), u0[2].clamp(-lim, lim), u0[3].clamp(-lim, lim)];
-        let predicted = (0..=N).map(|k| {
-            let x = self.solver.x(k);
-            [x[0], x[1], x[2]]
-        }).collect();
+        let predicted = (0..=N)
+            .map(|k| {
+                let x = self.solver.x(k);
+                [x[0], x[1], wrap_angle(x[2])]
+            })
+            .collect();
+        let (max_slack, _) = self.slack_and_restore();
         Ok(Plan {
             command,
             status: PlanStatus::Ok,
+            source: CommandSource::Fresh,
             predicted,
             obstacles: Vec::new(),
             report,
+            work,
+            cold_start: cold,
+            rows_removed,
             plan_ms: 0.0,
             solve_ms,
-            max_slack: self.max_slack(),
+            max_slack,
         })
     }
 
-    /// Parameters for the cold-start rollout: only the dynamics are used, which take none,
-    /// but the problem must hold finite values.
-    fn write_stage_params_defaults(&mut self) -> Result<(), String> {
-        let p = ra_mpcc::Params::default();
-        p.write_to(&mut self.params).map_err(|e| e.to_string())?;
-        for k in 0..=N {
-            self.problem.set_params(k, &self.params).map_err(|e| e.to_string())?;
+    /// Writes stage k's constraint bounds: the model's for rows switched on, infinite for the
+    /// others. Returns the number of rows removed.
+    fn apply_row_bounds(&mut self, k: usize) -> Result<usize, SqpError> {
+        let (base, n) = if k < N { (k * ra_mpcc::NH, ra_mpcc::NH) } else { (N * ra_mpcc::NH, ra_mpcc::NH_E) };
+        let mut removed = 0;
+        for i in 0..n {
+            let (lo, hi) = (self.model_lh[base + i], self.model_uh[base + i]);
+            let model_has_row = lo.is_finite() || hi.is_finite();
+            if self.row_on[base + i] || !model_has_row || !self.rows.collision[i] {
+                self.lb[i] = lo;
+                self.ub[i] = hi;
+            } else {
+                self.lb[i] = f64::NEG_INFINITY;
+                self.ub[i] = f64::INFINITY;
+                removed += 1;
+            }
         }
-        Ok(())
+        self.problem.set_constraint_bounds(k, &self.lb[..n], &self.ub[..n])?;
+        Ok(removed)
     }
 
-    /// Largest violation of a softened row's bounds in the current plan (its slack), over the
-    /// stage rows of stages 1..N-1 and the terminal rows h_N. Uses the planner's buffers: no
-    /// allocation per plan.
-    fn max_slack(&mut self) -> f64 {
+    /// Over stages 1..=N of the current iterate: the largest violation of a row in the QP (its
+    /// slack), and the number of removed rows the iterate violates (switched back on in
+    /// `row_on`). Uses the planner's buffers: no allocation per plan.
+    fn slack_and_restore(&mut self) -> (f64, usize) {
         use mpc_runtime::OcpKernels;
-        let (nx, nu) = (ra_mpcc::NX, ra_mpcc::NU);
         let mut worst: f64 = 0.0;
+        let mut restored = 0;
         for k in 1..=N {
-            let (lb, ub) = self.problem.constraint_bounds(k);
+            let (base, nrows) = if k < N { (k * ra_mpcc::NH, ra_mpcc::NH) } else { (N * ra_mpcc::NH, ra_mpcc::NH_E) };
             self.xu.clear();
             self.xu.extend_from_slice(self.solver.x(k));
-            let h = &mut self.h[..lb.len()];
+            let h = &mut self.h[..nrows];
             let ok = if k < N {
                 self.xu.extend_from_slice(self.solver.u(k));
-                let (x, u) = self.xu.split_at(nx);
-                debug_assert_eq!(u.len(), nu);
+                let (x, u) = self.xu.split_at(NX);
                 self.solver.kernels_mut().stage_constraints(x, u, self.problem.params(k), h, None).is_ok()
             } else {
                 self.solver.kernels_mut().terminal_constraints(&self.xu, self.problem.params(k), h, None).is_ok()
             };
             if !ok {
-                return f64::NAN;
+                return (f64::NAN, 0);
             }
-            for i in 0..h.len() {
-                worst = worst.max(lb[i] - h[i]).max(h[i] - ub[i]);
+            for i in 0..nrows {
+                let v = (self.model_lh[base + i] - h[i]).max(h[i] - self.model_uh[base + i]);
+                if self.row_on[base + i] {
+                    worst = worst.max(v);
+                } else if v > 0.0 {
+                    self.row_on[base + i] = true;
+                    restored += 1;
+                }
             }
         }
-        worst
+        (worst, restored)
     }
 }
+
+/// Smallest per-QP interior-point cap in wall-clock mode (fewer cannot solve a QP).
+const MIN_QP_ITERATIONS: usize = 8;
 
 /// The model's priority flag: RA-MPCC applies J_RoW to priority vessels; LMPCC has none.
 fn priority_flag(p: &Priority, method: Method) -> f64 {
@@ -537,12 +972,19 @@ pub struct PlannerController {
 }
 
 impl PlannerController {
-    /// Builds a planner controller for one vessel of a scenario.
+    /// Builds a planner controller for one vessel of a scenario, with the default settings
+    /// of `method` and the scenario's speed, period, thrust limit and compute model.
     pub fn from_context(ctx: &ScenarioContext, method: Method) -> Result<Self, PlannerError> {
-        let mut settings = PlannerSettings::for_method(method);
+        Self::with_settings(ctx, PlannerSettings::for_method(method))
+    }
+
+    /// Builds a planner controller from `settings`, overridden by the scenario's reference
+    /// speed, control period, thrust limit and compute model.
+    pub fn with_settings(ctx: &ScenarioContext, mut settings: PlannerSettings) -> Result<Self, PlannerError> {
         settings.reference_speed = ctx.reference_speed;
         settings.control_period = ctx.control_period;
         settings.thrust_limit = ctx.thrust_limit.min(vessel::F_MAX);
+        settings.compute = ctx.compute;
         let planner = Planner::new(&ctx.waypoints, ctx.map.clone(), settings)?;
         Ok(PlannerController { planner, last_plan: None })
     }
@@ -562,15 +1004,14 @@ impl Controller for PlannerController {
         let plan = self.planner.plan(measured, others);
         let status = match &plan.status {
             PlanStatus::Ok => ControlStatus::Ok,
-            PlanStatus::SolverFailure(m) => ControlStatus::SolverFailure(m.clone()),
+            PlanStatus::SolverFailure(f) => ControlStatus::SolverFailure(f.to_string()),
             PlanStatus::InvalidState(m) => ControlStatus::InvalidState(m.clone()),
         };
-        let source = if status.is_ok() { CommandSource::Fresh } else { CommandSource::ZeroThrust };
         let out = ControlOutput {
             command: plan.command,
             status,
-            source,
-            work: PlanWork { sqp_iterations: plan.report.iterations, qp_iterations: plan.report.qp_iterations },
+            source: plan.source,
+            work: plan.work,
             solve_ms: plan.plan_ms,
             predicted: plan.predicted.clone(),
             slack_used: plan.max_slack,
