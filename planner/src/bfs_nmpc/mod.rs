@@ -50,8 +50,13 @@ pub struct BfsNmpcSettings {
     pub heading_half_chord: f64,
     /// Search window of the projection on the global path around the last theta [m].
     pub projection_window: f64,
-    /// Tracking NMPC.
+    /// Tracking NMPC. Its `sqp.max_iter` is the per-plan iteration budget on the reference
+    /// machine, divided by the scenario's `compute.cpu_slowdown` (the same deterministic rule
+    /// as RA-MPCC's); its `sqp.max_time` is replaced by `wall_clock_limit_ms` only when the
+    /// scenario asks for the wall-clock limit.
     pub tracker: TrackerSettings,
+    /// Real-time limit of one tracking solve in wall-clock mode [ms].
+    pub wall_clock_limit_ms: f64,
 }
 
 impl Default for BfsNmpcSettings {
@@ -63,6 +68,7 @@ impl Default for BfsNmpcSettings {
             heading_half_chord: 0.5,
             projection_window: 10.0,
             tracker: TrackerSettings::default(),
+            wall_clock_limit_ms: 150.0,
         }
     }
 }
@@ -83,6 +89,9 @@ impl BfsNmpcSettings {
         }
         if !pos(self.projection_window) {
             return Err(BfsNmpcError::InvalidSettings("projection_window must be finite and > 0"));
+        }
+        if !pos(self.wall_clock_limit_ms) {
+            return Err(BfsNmpcError::InvalidSettings("wall_clock_limit_ms must be finite and > 0"));
         }
         if self.lookahead >= 0.5 * self.planner.window_size {
             return Err(BfsNmpcError::InvalidSettings("lookahead must be less than half the BFS window"));
@@ -141,7 +150,13 @@ impl BfsNmpc {
         }
         let global = ReferencePath::from_waypoints(&ctx.waypoints)?;
         let planner = BfsPlanner::new(ctx.map.clone(), settings.planner)?;
-        let tracker = NmpcTracker::new(settings.tracker, ctx.thrust_limit, ctx.control_period)?;
+        if !(ctx.compute.cpu_slowdown.is_finite() && ctx.compute.cpu_slowdown >= 1.0) {
+            return Err(BfsNmpcError::Scenario("compute.cpu_slowdown must be finite and >= 1"));
+        }
+        let mut tracker_settings = settings.tracker;
+        tracker_settings.sqp.max_iter = ((settings.tracker.sqp.max_iter as f64 / ctx.compute.cpu_slowdown).floor() as usize).max(1);
+        tracker_settings.sqp.max_time = ctx.compute.wall_clock_limit.then(|| std::time::Duration::from_secs_f64(settings.wall_clock_limit_ms / 1e3));
+        let tracker = NmpcTracker::new(tracker_settings, ctx.thrust_limit, ctx.control_period)?;
         let n_candidates = (settings.lookahead / (0.5 * ctx.map.resolution())).ceil() as usize + 2;
         Ok(Self {
             settings,
@@ -173,17 +188,23 @@ impl BfsNmpc {
         &self.global
     }
 
-    fn fail(&mut self, status: ControlStatus, started: Instant) -> ControlOutput {
+    fn fail(&mut self, status: ControlStatus, work: PlanWork, started: Instant) -> ControlOutput {
         self.tracker.reset();
         ControlOutput {
             command: [0.0; 4],
             status,
             source: CommandSource::ZeroThrust,
-            work: PlanWork::default(),
+            work,
             solve_ms: started.elapsed().as_secs_f64() * 1e3,
             predicted: Vec::new(),
             slack_used: 0.0,
         }
+    }
+
+    /// Work counts of the tracker's last solve.
+    fn work(&self) -> PlanWork {
+        let r = self.tracker.solver().report();
+        PlanWork { sqp_iterations: r.iterations, qp_iterations: r.qp_iterations }
     }
 
     /// Goal candidates: the look-ahead point, then the global path back towards the ego every
@@ -214,7 +235,7 @@ impl Controller for BfsNmpc {
     fn control(&mut self, _t: f64, measured: &State, others: &[ObservedVessel]) -> ControlOutput {
         let started = Instant::now();
         if measured.iter().any(|v| !v.is_finite()) {
-            return self.fail(ControlStatus::InvalidState(format!("non-finite measured state {:?}", measured.as_slice())), started);
+            return self.fail(ControlStatus::InvalidState(format!("non-finite measured state {:?}", measured.as_slice())), PlanWork::default(), started);
         }
         let pos = [measured[0], measured[1]];
         let theta = match self.theta {
@@ -225,7 +246,7 @@ impl Controller for BfsNmpc {
         self.theta = Some(theta);
         self.fill_candidates(theta);
         if let Err(e) = self.planner.plan(pos, &self.candidates, others) {
-            return self.fail(ControlStatus::SolverFailure(format!("BFS: {e}")), started);
+            return self.fail(ControlStatus::SolverFailure(format!("BFS: {e}")), PlanWork::default(), started);
         }
         self.reference.set_points(self.planner.path());
         let s0 = self.reference.project(pos);
@@ -248,13 +269,16 @@ impl Controller for BfsNmpc {
                     command: self.tracker.first_input(),
                     status: ControlStatus::Ok,
                     source: CommandSource::Fresh,
-                    work: PlanWork::default(),
+                    work: self.work(),
                     solve_ms: started.elapsed().as_secs_f64() * 1e3,
                     predicted,
                     slack_used: 0.0,
                 }
             }
-            Err(e) => self.fail(ControlStatus::SolverFailure(e.to_string()), started),
+            Err(e) => {
+                let work = self.work();
+                self.fail(ControlStatus::SolverFailure(e.to_string()), work, started)
+            }
         }
     }
 }
