@@ -598,6 +598,16 @@ impl Planner {
         &self.problem
     }
 
+    /// Changes the compute model from the next plan on (a host whose speed or load changed,
+    /// or a test).
+    pub fn set_compute(&mut self, compute: ComputeModel) -> Result<(), PlannerError> {
+        let settings = PlannerSettings { compute, ..self.settings };
+        settings.validate()?;
+        self.solver.set_settings(settings.effective_sqp())?;
+        self.settings = settings;
+        Ok(())
+    }
+
     /// Forgets the previous plan and the stale plan: the next plan starts cold.
     pub fn reset(&mut self) {
         self.guess = Guess::Cold;
