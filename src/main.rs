@@ -3,6 +3,7 @@
 //! * `evaluate`: the paper's simulation study (Table I, figures) into `results/`;
 //! * `run <scenario.toml> --method m`: one run with a short summary;
 //! * `bench canal-bench-v1 --json file`: the solver benchmark against CasADi + IPOPT;
+//! * `bench planner --json file`: the RA-MPCC planner's plan times on the paper suite;
 //! * `export <model> --out dir`: a generated solver as a self-contained C library;
 //! * `maps --out dir`: write the canal occupancy grids as ROS map_server files.
 
@@ -87,10 +88,11 @@ enum Command {
         #[arg(long)]
         wall_clock_limit: bool,
     },
-    /// Time the solvers on the fixed `canal-bench-v1` closed loop: our converged SQP, our RTI,
-    /// and CasADi + IPOPT replaying the same sequence.
+    /// Time the solvers: `canal-bench-v1` (the fixed closed loop: our converged SQP, our RTI,
+    /// and CasADi + IPOPT replaying the same sequence) or `planner` (the RA-MPCC planner's
+    /// plans of the paper suite, regenerated deterministically and replayed).
     Bench {
-        /// Benchmark name (only `canal-bench-v1` exists).
+        /// Benchmark name: `canal-bench-v1` or `planner`.
         name: String,
         /// Write the results as JSON to this file.
         #[arg(long)]
@@ -101,6 +103,15 @@ enum Command {
         /// Skip the IPOPT replay.
         #[arg(long)]
         no_ipopt: bool,
+        /// `planner`: the suite whose plans are replayed.
+        #[arg(long, default_value = "scenarios/paper")]
+        suite: PathBuf,
+        /// `planner`: planner computer slowdown of the recording and replay (deterministic budget).
+        #[arg(long, default_value_t = 1.0)]
+        cpu_slowdown: f64,
+        /// `planner`: print the SQP iteration log of every plan that reaches the budget.
+        #[arg(long)]
+        trace_over_budget: bool,
     },
     /// Export a generated solver as a self-contained C library (header, static library,
     /// kernels, Makefile, example).
@@ -166,9 +177,19 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             let summary = eval::run_single(&scenario, method.as_deref(), &registry, seed, run_index, plot.as_deref(), run_file.as_deref(), compute)?;
             println!("{summary}");
         }
-        Command::Bench { name, json, steps, no_ipopt } => {
+        Command::Bench { name, json, steps, no_ipopt, suite, cpu_slowdown, trace_over_budget } => {
+            if name == "planner" {
+                let opts = canal_bench::planner_bench::PlannerBenchOptions { suite_dir: suite, compute: compute_model(cpu_slowdown, false)?, trace_over_budget, ..Default::default() };
+                let result = canal_bench::planner_bench::run_planner_bench(&opts)?;
+                print!("{result}");
+                if let Some(path) = json {
+                    std::fs::write(&path, result.to_json()).map_err(|e| format!("{}: {e}", path.display()))?;
+                    println!("wrote {}", path.display());
+                }
+                return Ok(());
+            }
             if name != "canal-bench-v1" && name != "canal_bench_v1" {
-                return Err(format!("unknown benchmark `{name}` (available: canal-bench-v1)").into());
+                return Err(format!("unknown benchmark `{name}` (available: canal-bench-v1, planner)").into());
             }
             let opts = canal_bench::BenchOptions { steps, run_ipopt: !no_ipopt, progress: true, ..Default::default() };
             let result = canal_bench::run_canal_bench(&opts)?;

@@ -36,6 +36,8 @@
 
 #![deny(missing_docs)]
 
+pub mod planner_bench;
+
 /// The generated `canal_bench_v1` solver (this crate's build script, `models/canal_bench_v1.py`).
 pub mod solvers {
     include!(concat!(env!("OUT_DIR"), "/solvers.rs"));

@@ -778,6 +778,7 @@ impl Planner {
         let activation = self.settings.row_activation_distance;
         let inflate = vessel::R_DISC + self.settings.delta;
         let mut rows_removed = 0;
+        let search = HalfPlaneSettings { search_radius: self.settings.halfplanes.search_radius.min(activation + inflate + 0.5), ..self.settings.halfplanes };
         for k in 0..=N {
             let mut p = ra_mpcc::Params::default();
             let seg = &self.segments[k];
@@ -813,9 +814,11 @@ impl Planner {
                     }
                 }
             }
-            // Half-planes around each disc of the guess at this stage.
+            // Half-planes around each disc of the guess at this stage. A plane farther than the
+            // activation distance would be removed from the QP anyway, so the search stops
+            // there (it was half of the plan time with the 10 m radius).
             for (j, c) in discs.iter().enumerate() {
-                halfplanes_for_disc(&self.map, *c, &self.settings.halfplanes, &mut self.planes).map_err(|e| no_solve(e.into()))?;
+                halfplanes_for_disc(&self.map, *c, &search, &mut self.planes).map_err(|e| no_solve(e.into()))?;
                 for (wi, hp) in self.planes.iter().enumerate() {
                     let idx = j * HALFPLANES_PER_DISC + wi;
                     p.hp_nx[idx] = hp.n[0];
