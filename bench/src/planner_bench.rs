@@ -15,7 +15,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use canal_planner::mpcc::{Method, PlannerController, HALFPLANES_PER_DISC, MAX_OBSTACLES};
+use canal_planner::mpcc::{ColdStartPolicy, Method, PlannerController, PlannerSettings, HALFPLANES_PER_DISC, MAX_OBSTACLES};
 use canal_planner::solvers::ra_mpcc;
 use canal_planner::vessel::State;
 use canal_planner::world::ObservedVessel;
@@ -138,6 +138,11 @@ pub struct PlanFigures {
     pub share_planner: f64,
     /// Wall time per interior-point iteration [us] (total QP time / total iterations).
     pub us_per_ipm_iteration: f64,
+    /// SQP iterations of the first (cold) plan from the path-rollout cold start, summed over
+    /// the scenarios.
+    pub first_plan_sqp_iterations: usize,
+    /// The same first plans from the zero-thrust rollout of `bench_problem.md`.
+    pub first_plan_sqp_iterations_zero_rollout: usize,
 }
 
 /// Result of the benchmark.
@@ -205,6 +210,8 @@ struct Samples {
     ipm: f64,
     rows_in_qp: f64,
     stages: f64,
+    first: usize,
+    first_zero: usize,
 }
 
 impl Samples {
@@ -224,6 +231,8 @@ impl Samples {
             share_line_search: share(self.line_search),
             share_planner: share((total - self.kernels - self.qp_s - self.line_search).max(0.0)),
             us_per_ipm_iteration: if self.ipm > 0.0 { self.qp_s * 1e6 / self.ipm } else { 0.0 },
+            first_plan_sqp_iterations: self.first,
+            first_plan_sqp_iterations_zero_rollout: self.first_zero,
         }
     }
     fn add(&mut self, o: &Samples) {
@@ -240,6 +249,8 @@ impl Samples {
         self.ipm += o.ipm;
         self.rows_in_qp += o.rows_in_qp;
         self.stages += o.stages;
+        self.first += o.first;
+        self.first_zero += o.first_zero;
     }
 }
 
@@ -275,13 +286,20 @@ pub fn run_planner_bench(opts: &PlannerBenchOptions) -> Result<PlannerBenchResul
         let mut planner = PlannerController::from_context(&ctx, Method::RaMpcc)?;
         budget = planner.planner().settings().budget_iterations();
         let mut samples = Samples::default();
-        for snap in &snapshots {
+        // The first plan from the zero-thrust rollout, for comparison with the cold start.
+        let zero = PlannerSettings { cold_start: ColdStartPolicy::ZeroThrustRollout, ..PlannerSettings::for_method(Method::RaMpcc) };
+        let mut zero_planner = PlannerController::with_settings(&ctx, zero)?;
+        samples.first_zero = zero_planner.control(snapshots[0].t, &snapshots[0].state, &snapshots[0].others).work.sqp_iterations;
+        for (i, snap) in snapshots.iter().enumerate() {
             let t0 = Instant::now();
             let out = planner.control(snap.t, &snap.state, &snap.others);
             let ms = t0.elapsed().as_secs_f64() * 1e3;
             samples.ms.push(ms);
             samples.total_ms += ms;
             samples.sqp.push(out.work.sqp_iterations as f64);
+            if i == 0 {
+                samples.first = out.work.sqp_iterations;
+            }
             samples.qp.push(out.work.qp_iterations as f64);
             samples.failures += usize::from(!out.status.is_ok());
             samples.fallbacks += usize::from(out.source.is_fallback());
@@ -376,6 +394,13 @@ impl std::fmt::Display for PlannerBenchResult {
             100.0 * a.share_line_search,
             100.0 * a.share_planner,
             a.us_per_ipm_iteration
+        )?;
+        writeln!(
+            f,
+            "first (cold) plans: {} SQP iterations summed over {} scenarios from the path-rollout cold start, {} from the zero-thrust rollout",
+            a.first_plan_sqp_iterations,
+            self.per_scenario.len(),
+            a.first_plan_sqp_iterations_zero_rollout
         )
     }
 }
