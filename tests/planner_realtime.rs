@@ -150,10 +150,11 @@ fn slowed_computer_k4_overtaking_head_on_and_two_roboats_reach_their_goals() {
         let (r, agents) = run_one(&s, "ra-mpcc", 0, 1, &reg, &NormZones::default(), slowed(4.0)).unwrap();
         for a in &agents {
             let streak = longest_fallback_streak(&r, a.vessel);
-            eprintln!("{file} vessel {}: goal {:?}, collision {}, longest fallback streak {streak}", a.vessel, a.time_to_goal, a.collision);
-            assert!(a.reached_goal, "{file}: vessel {} did not reach its goal", a.vessel);
-            assert!(!a.collision, "{file}: vessel {} collided", a.vessel);
-            assert!(!stuck(&r, a.vessel), "{file}: vessel {} was stuck", a.vessel);
+            eprintln!("{file} vessel {}: goal {}, collision {}, stuck {}, longest fallback streak {streak}", a.vessel, a.flag("reached_goal"), a.flag("collision"), a.flag("stuck"));
+            assert!(a.flag("reached_goal"), "{file}: vessel {} did not reach its goal", a.vessel);
+            assert!(!a.flag("collision"), "{file}: vessel {} collided", a.vessel);
+            // The evaluation's stuck metric, and this test's own reading of it (goal distance).
+            assert!(!a.flag("stuck") && !stuck(&r, a.vessel), "{file}: vessel {} was stuck", a.vessel);
             assert!(streak <= 10, "{file}: vessel {} ran {streak} periods on fallbacks", a.vessel);
         }
     }
