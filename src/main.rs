@@ -61,7 +61,7 @@ enum Command {
         /// Emulate planner computers this many times slower than the reference machine (the
         /// deterministic per-plan budget is divided by K), comma separated: `1,4` evaluates
         /// everything at K = 1 and at K = 4 and reports both.
-        #[arg(long, value_delimiter = ',', default_value = "1")]
+        #[arg(long, value_delimiter = ',', default_value = "1,4")]
         cpu_slowdown: Vec<f64>,
         /// Also stop each plan at the planner's wall-clock limit, as on a boat (the results then
         /// depend on the host's speed and load).
