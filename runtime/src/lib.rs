@@ -22,6 +22,7 @@
 extern crate alloc;
 
 pub mod kernel;
+pub mod mem;
 pub mod linalg;
 pub mod math;
 pub mod qp;

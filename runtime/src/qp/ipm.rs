@@ -23,70 +23,14 @@
 //! `y = (pi, lam)`, `G^T y = 0` (no cost terms) with `h^T y > 0` proves the constraints
 //! inconsistent; an infeasible problem drives the duals along such a `y`.
 
+use super::data::StageData;
 use super::regularize::{regularize, RegWork};
-use super::riccati;
-use super::{OcpQp, QpReport, QpSettings, QpSolution, QpStatus, Regularization};
+use super::riccati::{self, LqAccess, LqStage};
+use super::{QpError, QpReport, QpSettings, QpStatus, Regularization};
+#[cfg(feature = "alloc")]
+use super::{OcpQp, QpSolution};
 use crate::linalg as la;
-use alloc::vec;
-use alloc::vec::Vec;
-
-/// A hard failure of the QP solver (bad input); non-convergence is a [`QpStatus`] instead.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum QpError {
-    /// A vector or matrix has the wrong length.
-    #[error("QP stage {stage}: `{what}` has length {got}, expected {expected}")]
-    Dimension {
-        /// Stage index (0..=N); for the horizon itself, the number of stages expected.
-        stage: usize,
-        /// Field name, e.g. `"h"` or `"sol.lam_ug"`.
-        what: &'static str,
-        /// Expected length.
-        expected: usize,
-        /// Length given.
-        got: usize,
-    },
-    /// A data entry is NaN or an infinity where none is allowed.
-    #[error("QP stage {stage}: `{what}[{index}]` is not finite")]
-    NonFinite {
-        /// Stage index.
-        stage: usize,
-        /// Field name.
-        what: &'static str,
-        /// Index into the (column-major) field.
-        index: usize,
-    },
-    /// A soft row has a negative quadratic penalty `l2`, which makes the QP non-convex.
-    #[error("QP stage {stage}: soft row {index} has a negative quadratic penalty l2")]
-    NegativePenalty {
-        /// Stage index.
-        stage: usize,
-        /// General row index.
-        index: usize,
-    },
-    /// A setting is out of range.
-    #[error("invalid QP settings: {0}")]
-    InvalidSettings(&'static str),
-}
-
-impl QpSettings {
-    /// Checks that every setting is in range.
-    pub fn validate(&self) -> Result<(), QpError> {
-        if self.max_iter == 0 {
-            return Err(QpError::InvalidSettings("max_iter must be at least 1"));
-        }
-        let tols = [self.tol_stat, self.tol_eq, self.tol_ineq, self.tol_comp];
-        if tols.iter().any(|t| !(t.is_finite() && *t > 0.0)) {
-            return Err(QpError::InvalidSettings("tolerances must be positive and finite"));
-        }
-        if !(self.reg_eps.is_finite() && self.reg_eps >= 0.0) {
-            return Err(QpError::InvalidSettings("reg_eps must be non-negative and finite"));
-        }
-        if self.regularization != Regularization::None && self.reg_eps == 0.0 {
-            return Err(QpError::InvalidSettings("reg_eps must be positive when a regularisation is selected"));
-        }
-        Ok(())
-    }
-}
+use crate::mem::Arena;
 
 /// Fraction of the distance to the boundary a step may cover.
 const TAU: f64 = 0.995;
@@ -129,205 +73,220 @@ const POLISH_MAX_ITER: usize = 4;
 /// Refinement passes per Newton solve in the end-game, where the barrier weights are largest.
 const POLISH_MAX_REFINE: usize = 8;
 
-/// Per-stage workspace (sized in [`QpSolver::new`]).
-#[derive(Debug, Clone)]
-pub(crate) struct StageWork {
+/// The primal-dual vectors of one stage: the iterate, and with the same shapes the step
+/// (`z` holds `dz`, `pi` holds `dpi`, ...), its copy during refinement and the end-game's
+/// saved iterate.
+#[derive(Debug)]
+pub(crate) struct Vectors<'a> {
+    /// `[x; u]` (nz).
+    pub(crate) z: &'a mut [f64],
+    /// Dynamics multiplier (nx, empty at N).
+    pub(crate) pi: &'a mut [f64],
+    /// Slacks of the lower / upper sides of the nz box rows and ng general rows (m each).
+    pub(crate) t_l: &'a mut [f64],
+    pub(crate) t_u: &'a mut [f64],
+    /// Their multipliers (m each).
+    pub(crate) lam_l: &'a mut [f64],
+    pub(crate) lam_u: &'a mut [f64],
+    /// Soft-row slacks (ng each) and the multipliers of `s >= 0`.
+    pub(crate) s_l: &'a mut [f64],
+    pub(crate) s_u: &'a mut [f64],
+    pub(crate) lam_sl: &'a mut [f64],
+    pub(crate) lam_su: &'a mut [f64],
+}
+
+impl<'a> Vectors<'a> {
+    fn new(a: &mut Arena<'a>, nz: usize, nxd: usize, m: usize, ng: usize) -> Self {
+        Vectors {
+            z: a.zeros(nz),
+            pi: a.zeros(nxd),
+            t_l: a.zeros(m),
+            t_u: a.zeros(m),
+            lam_l: a.zeros(m),
+            lam_u: a.zeros(m),
+            s_l: a.zeros(ng),
+            s_u: a.zeros(ng),
+            lam_sl: a.zeros(ng),
+            lam_su: a.zeros(ng),
+        }
+    }
+    fn parts(&self) -> [&[f64]; 10] {
+        [&*self.z, &*self.pi, &*self.t_l, &*self.t_u, &*self.lam_l, &*self.lam_u, &*self.s_l, &*self.s_u, &*self.lam_sl, &*self.lam_su]
+    }
+    fn parts_mut(&mut self) -> [&mut [f64]; 10] {
+        [
+            &mut *self.z,
+            &mut *self.pi,
+            &mut *self.t_l,
+            &mut *self.t_u,
+            &mut *self.lam_l,
+            &mut *self.lam_u,
+            &mut *self.s_l,
+            &mut *self.s_u,
+            &mut *self.lam_sl,
+            &mut *self.lam_su,
+        ]
+    }
+    fn copy_from(&mut self, other: &Vectors<'_>) {
+        for (d, s) in self.parts_mut().into_iter().zip(other.parts()) {
+            d.copy_from_slice(s);
+        }
+    }
+    fn add(&mut self, other: &Vectors<'_>) {
+        for (d, s) in self.parts_mut().into_iter().zip(other.parts()) {
+            for (x, y) in d.iter_mut().zip(s) {
+                *x += y;
+            }
+        }
+    }
+}
+
+/// The inequality sides of one stage, derived from the QP data when a solve starts.
+#[derive(Debug)]
+struct Sides<'a> {
+    /// Row bounds (0 on masked sides) and side masks (1 active, 0 dropped), m each.
+    lb: &'a mut [f64],
+    ub: &'a mut [f64],
+    ml: &'a mut [f64],
+    mu: &'a mut [f64],
+    /// Soft penalties per general row (0 on hard rows) and soft side flags.
+    l1: &'a mut [f64],
+    l2: &'a mut [f64],
+    sl_on: &'a mut [bool],
+    su_on: &'a mut [bool],
+}
+
+/// Residuals of the Newton system of one stage.
+#[derive(Debug)]
+struct StageResiduals<'a> {
+    r_z: &'a mut [f64],
+    r_tl: &'a mut [f64],
+    r_tu: &'a mut [f64],
+    r_sl: &'a mut [f64],
+    r_su: &'a mut [f64],
+    /// Complementarity right-hand sides (t lam - sigma mu, plus the corrector term).
+    c_l: &'a mut [f64],
+    c_u: &'a mut [f64],
+    c_sl: &'a mut [f64],
+    c_su: &'a mut [f64],
+}
+
+/// Barrier weights and condensation scratch of one stage.
+#[derive(Debug)]
+struct Condensation<'a> {
+    w_l: &'a mut [f64],
+    w_u: &'a mut [f64],
+    w_row: &'a mut [f64],
+    q_row: &'a mut [f64],
+    big_q_l: &'a mut [f64],
+    big_q_u: &'a mut [f64],
+    rho_l: &'a mut [f64],
+    rho_u: &'a mut [f64],
+    /// Row values `[z; [C D] z]` (m).
+    rowv: &'a mut [f64],
+    /// Scratch of the refinement (nz).
+    tmp: &'a mut [f64],
+}
+
+/// Everything the solver holds for one stage, in named parts.
+#[derive(Debug)]
+pub(crate) struct StageWork<'a> {
     pub(crate) nx: usize,
     pub(crate) nu: usize,
     pub(crate) ng: usize,
     pub(crate) nz: usize,
     /// Rows: nz box rows then ng general rows.
     m: usize,
-    /// Regularised symmetric Hessian copy.
-    pub(crate) h: Vec<f64>,
-    /// `[A B]`, nx x nz (empty at N).
-    pub(crate) ab: Vec<f64>,
-    /// `[C D]`, ng x nz.
-    cd: Vec<f64>,
-    /// Row bounds (0 on masked sides) and side masks (1 active, 0 dropped).
-    lb: Vec<f64>,
-    ub: Vec<f64>,
-    ml: Vec<f64>,
-    mu: Vec<f64>,
-    /// Soft penalties per general row (0 on hard rows) and soft side flags.
-    l1: Vec<f64>,
-    l2: Vec<f64>,
-    sl_on: Vec<bool>,
-    su_on: Vec<bool>,
-    // Iterate.
-    z: Vec<f64>,
-    pi: Vec<f64>,
-    t_l: Vec<f64>,
-    t_u: Vec<f64>,
-    lam_l: Vec<f64>,
-    lam_u: Vec<f64>,
-    s_l: Vec<f64>,
-    s_u: Vec<f64>,
-    lam_sl: Vec<f64>,
-    lam_su: Vec<f64>,
-    // Step.
-    pub(crate) dz: Vec<f64>,
-    pub(crate) dpi: Vec<f64>,
-    dt_l: Vec<f64>,
-    dt_u: Vec<f64>,
-    dlam_l: Vec<f64>,
-    dlam_u: Vec<f64>,
-    ds_l: Vec<f64>,
-    ds_u: Vec<f64>,
-    dlam_sl: Vec<f64>,
-    dlam_su: Vec<f64>,
-    /// Copy of the step during iterative refinement, in the order of `STEP_FIELDS`.
-    bk: [Vec<f64>; 10],
-    /// Last accepted iterate of the end-game, in the order of `iterate_mut`.
-    saved: [Vec<f64>; 10],
-    // Residuals.
-    r_z: Vec<f64>,
-    pub(crate) rb: Vec<f64>,
-    r_tl: Vec<f64>,
-    r_tu: Vec<f64>,
-    r_sl: Vec<f64>,
-    r_su: Vec<f64>,
-    // Complementarity right-hand sides (t lam - sigma mu, plus the corrector term).
-    c_l: Vec<f64>,
-    c_u: Vec<f64>,
-    c_sl: Vec<f64>,
-    c_su: Vec<f64>,
-    // Condensation.
-    w_l: Vec<f64>,
-    w_u: Vec<f64>,
-    w_row: Vec<f64>,
-    q_row: Vec<f64>,
-    big_q_l: Vec<f64>,
-    big_q_u: Vec<f64>,
-    rho_l: Vec<f64>,
-    rho_u: Vec<f64>,
-    rowv: Vec<f64>,
-    pub(crate) hc: Vec<f64>,
-    pub(crate) gc: Vec<f64>,
-    pub(crate) gbar: Vec<f64>,
-    // Riccati.
-    pub(crate) lr: Vec<f64>,
-    pub(crate) ym: Vec<f64>,
-    pub(crate) pm: Vec<f64>,
-    /// Cholesky factor of `pm` when it is positive definite (`lp_ok`).
-    pub(crate) lp: Vec<f64>,
-    pub(crate) lp_ok: bool,
-    pub(crate) pv: Vec<f64>,
-    pub(crate) yv: Vec<f64>,
-    pub(crate) pab: Vec<f64>,
-    pub(crate) tmp: Vec<f64>,
-    pub(crate) tmpu: Vec<f64>,
+    /// The QP data of the stage (assembled here by the SQP, or copied from an [`OcpQp`]).
+    pub(crate) qp: StageData<'a>,
+    side: Sides<'a>,
+    /// The iterate: on return the primal-dual solution.
+    pub(crate) it: Vectors<'a>,
+    step: Vectors<'a>,
+    /// Copy of the step during iterative refinement.
+    bk: Vectors<'a>,
+    /// Last accepted iterate of the end-game.
+    saved: Vectors<'a>,
+    res: StageResiduals<'a>,
+    cond: Condensation<'a>,
+    lq: LqStage<'a>,
+    /// Convexified Hessian (Mirror, Project, Levenberg) when it differs from `qp.h`.
+    hreg: &'a mut [f64],
+    use_hreg: bool,
 }
 
-impl StageWork {
-    /// The step vectors, in a fixed order (matching `bk`).
-    fn step_mut(&mut self) -> [&mut Vec<f64>; 10] {
-        [
-            &mut self.dz,
-            &mut self.dpi,
-            &mut self.dt_l,
-            &mut self.dt_u,
-            &mut self.dlam_l,
-            &mut self.dlam_u,
-            &mut self.ds_l,
-            &mut self.ds_u,
-            &mut self.dlam_sl,
-            &mut self.dlam_su,
-        ]
+/// The Hessian the iteration uses (the data's, or its convexified copy), without the
+/// reduced-Hessian shift (`lq.u_shift`), which is added where the Hessian is applied.
+#[inline]
+fn hess<'s>(qp: &'s StageData<'_>, hreg: &'s [f64], use_hreg: bool) -> &'s [f64] {
+    if use_hreg {
+        hreg
+    } else {
+        qp.h
     }
+}
 
-    /// The iterate vectors, in a fixed order (matching `saved`; same shapes as `step_mut`).
-    fn iterate_mut(&mut self) -> [&mut Vec<f64>; 10] {
-        [
-            &mut self.z,
-            &mut self.pi,
-            &mut self.t_l,
-            &mut self.t_u,
-            &mut self.lam_l,
-            &mut self.lam_u,
-            &mut self.s_l,
-            &mut self.s_u,
-            &mut self.lam_sl,
-            &mut self.lam_su,
-        ]
+impl<'a> LqAccess<'a> for StageWork<'a> {
+    fn lq(&self) -> &LqStage<'a> {
+        &self.lq
     }
+    fn parts(&mut self) -> (&[f64], &mut LqStage<'a>, &mut [f64], &mut [f64]) {
+        (&*self.qp.ab, &mut self.lq, &mut *self.step.z, &mut *self.step.pi)
+    }
+}
 
-    fn new(nx: usize, nu: usize, ng: usize, terminal: bool) -> Self {
+impl<'a> StageWork<'a> {
+    fn new(a: &mut Arena<'a>, nx: usize, nu: usize, ng: usize, terminal: bool) -> Self {
         let nz = nx + nu;
         let m = nz + ng;
         let nxd = if terminal { 0 } else { nx };
-        let z = |n: usize| vec![0.0; n];
         StageWork {
             nx,
             nu,
             ng,
             nz,
             m,
-            h: z(nz * nz),
-            ab: z(nxd * nz),
-            cd: z(ng * nz),
-            lb: z(m),
-            ub: z(m),
-            ml: z(m),
-            mu: z(m),
-            l1: z(ng),
-            l2: z(ng),
-            sl_on: vec![false; ng],
-            su_on: vec![false; ng],
-            z: z(nz),
-            pi: z(nxd),
-            t_l: z(m),
-            t_u: z(m),
-            lam_l: z(m),
-            lam_u: z(m),
-            s_l: z(ng),
-            s_u: z(ng),
-            lam_sl: z(ng),
-            lam_su: z(ng),
-            dz: z(nz),
-            dpi: z(nxd),
-            dt_l: z(m),
-            dt_u: z(m),
-            dlam_l: z(m),
-            dlam_u: z(m),
-            ds_l: z(ng),
-            ds_u: z(ng),
-            dlam_sl: z(ng),
-            dlam_su: z(ng),
-            bk: [z(nz), z(nxd), z(m), z(m), z(m), z(m), z(ng), z(ng), z(ng), z(ng)],
-            saved: [z(nz), z(nxd), z(m), z(m), z(m), z(m), z(ng), z(ng), z(ng), z(ng)],
-            r_z: z(nz),
-            rb: z(nxd),
-            r_tl: z(m),
-            r_tu: z(m),
-            r_sl: z(ng),
-            r_su: z(ng),
-            c_l: z(m),
-            c_u: z(m),
-            c_sl: z(ng),
-            c_su: z(ng),
-            w_l: z(m),
-            w_u: z(m),
-            w_row: z(m),
-            q_row: z(m),
-            big_q_l: z(ng),
-            big_q_u: z(ng),
-            rho_l: z(ng),
-            rho_u: z(ng),
-            rowv: z(m),
-            hc: z(nz * nz),
-            gc: z(nz),
-            gbar: z(nz),
-            lr: z(nu * nu),
-            ym: z(nu * nx),
-            pm: z(nx * nx),
-            lp: z(nx * nx),
-            lp_ok: false,
-            pv: z(nx),
-            yv: z(nu),
-            pab: z(nx * nz),
-            tmp: z(nx.max(nz)),
-            tmpu: z(nu),
+            qp: StageData::new(a, nx, nu, ng, terminal),
+            side: Sides {
+                lb: a.zeros(m),
+                ub: a.zeros(m),
+                ml: a.zeros(m),
+                mu: a.zeros(m),
+                l1: a.zeros(ng),
+                l2: a.zeros(ng),
+                sl_on: a.slice(ng, false),
+                su_on: a.slice(ng, false),
+            },
+            it: Vectors::new(a, nz, nxd, m, ng),
+            step: Vectors::new(a, nz, nxd, m, ng),
+            bk: Vectors::new(a, nz, nxd, m, ng),
+            saved: Vectors::new(a, nz, nxd, m, ng),
+            res: StageResiduals {
+                r_z: a.zeros(nz),
+                r_tl: a.zeros(m),
+                r_tu: a.zeros(m),
+                r_sl: a.zeros(ng),
+                r_su: a.zeros(ng),
+                c_l: a.zeros(m),
+                c_u: a.zeros(m),
+                c_sl: a.zeros(ng),
+                c_su: a.zeros(ng),
+            },
+            cond: Condensation {
+                w_l: a.zeros(m),
+                w_u: a.zeros(m),
+                w_row: a.zeros(m),
+                q_row: a.zeros(m),
+                big_q_l: a.zeros(ng),
+                big_q_u: a.zeros(ng),
+                rho_l: a.zeros(ng),
+                rho_u: a.zeros(ng),
+                rowv: a.zeros(m),
+                tmp: a.zeros(nz),
+            },
+            lq: LqStage::new(a, nx, nu, terminal),
+            hreg: a.zeros(nz * nz),
+            use_hreg: false,
         }
     }
 }
@@ -348,42 +307,155 @@ struct Residuals {
     finite: bool,
 }
 
-/// Structured interior-point QP solver; owns its workspace, sized once in [`QpSolver::new`].
-#[derive(Debug, Clone)]
-pub struct QpSolver {
+/// Shape of a QP with the structure of an optimal control problem: the same `nu` and `ng`
+/// at stages 0..N-1, no input and `ng_e` rows at the terminal stage N.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct QpDims {
+    /// Horizon N (stages 0..=N).
+    pub n: usize,
+    /// States.
+    pub nx: usize,
+    /// Inputs at stages 0..N-1.
+    pub nu: usize,
+    /// General rows at stages 0..N-1.
+    pub ng: usize,
+    /// General rows at stage N.
+    pub ng_e: usize,
+}
+
+impl QpDims {
+    /// `(nu, ng)` of stage k.
+    fn stage(&self, k: usize) -> (usize, usize) {
+        if k == self.n {
+            (0, self.ng_e)
+        } else {
+            (self.nu, self.ng)
+        }
+    }
+}
+
+/// Structured interior-point QP solver. All its memory (the QP data, the iterate, which is
+/// the solution, the factorisation and every scratch vector) is one block: a caller's
+/// ([`QpSolverIn::new_in`], sized by [`QpSolverIn::memory_size`]) or its own heap block
+/// ([`QpSolver::new`], the owned convenience). Nothing allocates after construction.
+#[derive(Debug)]
+pub struct QpSolverIn<'a> {
     settings: QpSettings,
     nx: usize,
-    st: Vec<StageWork>,
-    reg: RegWork,
+    pub(crate) st: &'a mut [StageWork<'a>],
+    /// Fixed value of x_0.
+    pub(crate) x0: &'a mut [f64],
+    reg: RegWork<'a>,
     /// Number of active complementarity pairs of the current QP.
     ncomp: usize,
     /// `1 + |g|_inf + max l1` of the current QP (scale for the certificate test).
     cost_scale: f64,
     /// A hard row or box has `lower > upper` (infeasible without iterating).
     crossed: bool,
+    /// The heap block of an owned solver (`None` in a caller's block); freed last.
+    #[cfg(feature = "alloc")]
+    _owned: Option<crate::mem::OwnedBlock>,
 }
 
-impl QpSolver {
-    /// Sizes the workspace from the shape of `qp` (nx, nu, ng per stage, N); validates settings.
+/// A [`QpSolverIn`] in its own heap block.
+pub type QpSolver = QpSolverIn<'static>;
+
+#[cfg(feature = "alloc")]
+impl QpSolverIn<'static> {
+    /// A solver for QPs shaped like `qp` (nx, nu and ng per stage, N) in its own heap block;
+    /// validates the settings.
     pub fn new(qp: &OcpQp, settings: QpSettings) -> Result<Self, QpError> {
         settings.validate()?;
         if qp.stages.is_empty() {
             return Err(QpError::Dimension { stage: 0, what: "stages", expected: 1, got: 0 });
         }
         let n = qp.stages.len() - 1;
-        let nx = qp.nx;
-        let mut st = Vec::with_capacity(n + 1);
-        let mut nzmax = 0;
-        for (k, s) in qp.stages.iter().enumerate() {
-            if k == n && s.nu != 0 {
-                return Err(QpError::Dimension { stage: k, what: "nu", expected: 0, got: s.nu });
-            }
-            nzmax = nzmax.max(nx + s.nu);
-            st.push(StageWork::new(nx, s.nu, s.ng, k == n));
+        if qp.stages[n].nu != 0 {
+            return Err(QpError::Dimension { stage: n, what: "nu", expected: 0, got: qp.stages[n].nu });
         }
-        let solver = QpSolver { settings, nx, st, reg: RegWork::new(nzmax), ncomp: 0, cost_scale: 1.0, crossed: false };
+        let (owned, block) = crate::mem::OwnedBlock::new(Self::memory_size_for(qp));
+        let mut a = Arena::new(block);
+        let mut solver = QpSolverIn::build(&mut a, qp.nx, n, |k| (qp.stages[k].nu, qp.stages[k].ng), settings);
+        a.finish()?;
+        solver._owned = Some(owned);
         solver.check_shapes(qp)?;
         Ok(solver)
+    }
+
+    /// A solver of shape `dims` in its own heap block; validates the settings.
+    pub fn with_dims(dims: QpDims, settings: QpSettings) -> Result<Self, QpError> {
+        settings.validate()?;
+        Self::check_dims(&dims)?;
+        let (owned, block) = crate::mem::OwnedBlock::new(Self::memory_size(dims));
+        let mut a = Arena::new(block);
+        let mut solver = QpSolverIn::build(&mut a, dims.nx, dims.n, |k| dims.stage(k), settings);
+        a.finish()?;
+        solver._owned = Some(owned);
+        Ok(solver)
+    }
+}
+
+impl<'a> QpSolverIn<'a> {
+    /// Carves a solver for stages shaped by `shape(k) = (nu_k, ng_k)` out of `arena`.
+    pub(crate) fn build(arena: &mut Arena<'a>, nx: usize, n: usize, shape: impl Fn(usize) -> (usize, usize), settings: QpSettings) -> Self {
+        let mut nzmax = 0;
+        for k in 0..=n {
+            nzmax = nzmax.max(nx + shape(k).0);
+        }
+        let st = arena.slice_with(n + 1, |a, k| {
+            let (nu, ng) = shape(k);
+            StageWork::new(a, nx, nu, ng, k == n)
+        });
+        QpSolverIn {
+            settings,
+            nx,
+            st,
+            x0: arena.zeros(nx),
+            reg: RegWork::new(arena, nzmax),
+            ncomp: 0,
+            cost_scale: 1.0,
+            crossed: false,
+            #[cfg(feature = "alloc")]
+            _owned: None,
+        }
+    }
+
+    /// Bytes of the memory block a solver of shape `dims` needs (any alignment of the block).
+    pub fn memory_size(dims: QpDims) -> usize {
+        let mut a = Arena::counting();
+        let _ = QpSolverIn::build(&mut a, dims.nx, dims.n, |k| dims.stage(k), QpSettings::default());
+        a.used()
+    }
+
+    fn check_dims(dims: &QpDims) -> Result<(), QpError> {
+        if dims.nx == 0 {
+            return Err(QpError::Dimension { stage: 0, what: "nx", expected: 1, got: 0 });
+        }
+        Ok(())
+    }
+
+    /// A solver of shape `dims` placed entirely in `block` (at least
+    /// [`memory_size`](Self::memory_size) bytes, any alignment); validates the settings.
+    pub fn new_in(dims: QpDims, settings: QpSettings, block: &'a mut [u8]) -> Result<Self, QpError> {
+        settings.validate()?;
+        Self::check_dims(&dims)?;
+        let required = Self::memory_size(dims);
+        if block.len() < required {
+            return Err(crate::mem::MemoryError { required, given: block.len() }.into());
+        }
+        let mut a = Arena::new(block);
+        let solver = QpSolverIn::build(&mut a, dims.nx, dims.n, |k| dims.stage(k), settings);
+        a.finish()?;
+        Ok(solver)
+    }
+
+    /// Bytes of the memory block a solver for QPs shaped like `qp` needs.
+    #[cfg(feature = "alloc")]
+    pub fn memory_size_for(qp: &OcpQp) -> usize {
+        let mut a = Arena::counting();
+        let n = qp.stages.len().saturating_sub(1);
+        let _ = QpSolverIn::build(&mut a, qp.nx, n, |k| (qp.stages[k].nu, qp.stages[k].ng), QpSettings::default());
+        a.used()
     }
 
     /// The settings in use.
@@ -398,26 +470,60 @@ impl QpSolver {
         Ok(())
     }
 
+    /// Horizon N.
+    pub fn horizon(&self) -> usize {
+        self.st.len() - 1
+    }
+
     /// Solves `qp`; reads the warm start from `sol` when `settings.warm_start`; writes the
     /// primal-dual solution into `sol` (shaped by [`QpSolution::for_qp`]). Allocates nothing.
     ///
-    /// Residuals, objective and convergence refer to the QP with the regularised Hessian.
+    /// This is the convenience path for owned data: `qp` is copied into the solver's block
+    /// and the solution out of it. Residuals, objective and convergence refer to the QP with
+    /// the regularised Hessian.
+    #[cfg(feature = "alloc")]
     pub fn solve(&mut self, qp: &OcpQp, sol: &mut QpSolution) -> Result<QpReport, QpError> {
         self.check_shapes(qp)?;
         check_solution_shapes(qp, sol)?;
-        check_finite(qp)?;
-        self.load(qp);
+        for (index, v) in qp.x0.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(QpError::NonFinite { stage: 0, what: "x0", index });
+            }
+        }
+        for (s, w) in qp.stages.iter().zip(self.st.iter_mut()) {
+            w.qp.load(s);
+        }
+        self.x0.copy_from_slice(&qp.x0);
         if self.settings.warm_start {
-            self.init_warm(qp, sol);
+            self.read_solution(sol);
+        }
+        let report = self.solve_in_place()?;
+        self.write_solution(sol);
+        Ok(report)
+    }
+
+    /// Solves the QP held in the solver's block (assembled there by the SQP), starting from
+    /// the iterate in the block when `settings.warm_start`; the solution is the iterate.
+    pub(crate) fn solve_in_place(&mut self) -> Result<QpReport, QpError> {
+        for (index, v) in self.x0.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(QpError::NonFinite { stage: 0, what: "x0", index });
+            }
+        }
+        for (k, w) in self.st.iter().enumerate() {
+            w.qp.check_finite(k)?;
+        }
+        self.load();
+        if self.settings.warm_start {
+            self.init_warm();
         } else {
-            self.init_cold(qp);
+            self.init_cold();
         }
         let mut report = QpReport { status: QpStatus::MaxIterations, ..QpReport::default() };
         if self.crossed {
             // A hard side pair with lower > upper: infeasible, nothing to iterate.
             report.status = QpStatus::PrimalInfeasible;
-            report.objective = self.objective(qp);
-            self.write_solution(sol);
+            report.objective = self.objective();
             return Ok(report);
         }
         let max_iter = self.settings.max_iter;
@@ -427,14 +533,14 @@ impl QpSolver {
         // End-game state: `Some((mu of the saved iterate, end-game iterations done))`.
         let mut polish: Option<(f64, usize)> = None;
         loop {
-            let r = self.residuals(qp);
+            let r = self.residuals();
             let s = &self.settings;
             let feasible = r.finite && r.stat <= s.tol_stat && r.eq <= s.tol_eq && r.ineq <= s.tol_ineq;
             if let Some((best_mu, done)) = polish {
                 if !(feasible && r.mu < best_mu) {
                     // The end-game step made things worse: return the last accepted iterate.
                     self.restore_iterate();
-                    self.residuals(qp);
+                    self.residuals();
                     report.iterations = it;
                     report.status = QpStatus::Solved;
                     break;
@@ -523,15 +629,15 @@ impl QpSolver {
                 }
                 self.comp_rhs(target, true);
                 self.newton_step();
-                self.refine_all(qp, r.stat, refine_passes);
+                self.refine_all(r.stat, refine_passes);
                 let mut a = self.step_length(TAU);
                 if a < CORRECTOR_GUARD * a_aff {
                     // The second-order term hurt (it can near the solution): take the centred
                     // Newton direction without it (`refine` overwrote the residuals).
-                    self.residuals(qp);
+                    self.residuals();
                     self.comp_rhs(target, false);
                     self.newton_step();
-                    self.refine_all(qp, r.stat, refine_passes);
+                    self.refine_all(r.stat, refine_passes);
                     a = self.step_length(TAU);
                 }
                 a
@@ -543,11 +649,11 @@ impl QpSolver {
             }
             self.update(alpha);
         }
-        report.objective = self.objective(qp);
-        self.write_solution(sol);
+        report.objective = self.objective();
         Ok(report)
     }
 
+    #[cfg(feature = "alloc")]
     fn check_shapes(&self, qp: &OcpQp) -> Result<(), QpError> {
         let n = self.st.len() - 1;
         if qp.stages.len() != n + 1 {
@@ -560,73 +666,37 @@ impl QpSolver {
         if qp.x0.len() != nx {
             return Err(QpError::Dimension { stage: 0, what: "x0", expected: nx, got: qp.x0.len() });
         }
-        for (k, (s, w)) in qp.stages.iter().zip(&self.st).enumerate() {
-            let dim = |what: &'static str, expected: usize, got: usize| {
-                if expected == got {
-                    Ok(())
-                } else {
-                    Err(QpError::Dimension { stage: k, what, expected, got })
-                }
-            };
-            let (nu, ng, nz) = (w.nu, w.ng, w.nz);
-            let nxd = if k == n { 0 } else { nx };
-            dim("nu", nu, s.nu)?;
-            dim("ng", ng, s.ng)?;
-            dim("h", nz * nz, s.h.len())?;
-            dim("g", nz, s.g.len())?;
-            dim("a", nxd * nx, s.a.len())?;
-            dim("b", nxd * nu, s.b.len())?;
-            dim("bvec", nxd, s.bvec.len())?;
-            dim("c", ng * nx, s.c.len())?;
-            dim("d", ng * nu, s.d.len())?;
-            dim("lg", ng, s.lg.len())?;
-            dim("ug", ng, s.ug.len())?;
-            dim("lbx", nx, s.lbx.len())?;
-            dim("ubx", nx, s.ubx.len())?;
-            dim("lbu", nu, s.lbu.len())?;
-            dim("ubu", nu, s.ubu.len())?;
-            dim("soft", ng, s.soft.len())?;
+        for (k, (s, w)) in qp.stages.iter().zip(self.st.iter()).enumerate() {
+            w.qp.check_shape(k, s)?;
         }
         Ok(())
     }
 
-    /// Copies the data the iteration needs into the workspace (regularised Hessian, `[A B]`,
-    /// `[C D]`, bounds with masks, penalties).
-    fn load(&mut self, qp: &OcpQp) {
+    /// Derives what the iteration needs from the QP data: the Hessian's symmetric part (in
+    /// place) and its convexified copy if one is selected, bounds with masks, penalties.
+    fn load(&mut self) {
         let nx = self.nx;
-        let n = self.st.len() - 1;
         let mut ncomp = 0;
         let mut gmax: f64 = 0.0;
         let mut crossed = false;
-        for (k, (s, w)) in qp.stages.iter().zip(self.st.iter_mut()).enumerate() {
+        let (reg, eps) = (self.settings.regularization, self.settings.reg_eps);
+        for (k, w) in self.st.iter_mut().enumerate() {
             let (nu, ng, nz) = (w.nu, w.ng, w.nz);
-            w.h.copy_from_slice(&s.h);
-            la::symmetrize(nz, &mut w.h);
-            regularize(self.settings.regularization, self.settings.reg_eps, nz, &mut w.h, &mut self.reg);
-            for v in &s.g {
+            la::symmetrize(nz, w.qp.h);
+            w.use_hreg = regularize(reg, eps, nz, w.qp.h, w.hreg, &mut self.reg);
+            w.lq.u_shift = 0.0;
+            for v in w.qp.g.iter() {
                 gmax = gmax.max(la::abs(*v));
             }
-            if k < n {
-                w.ab[..nx * nx].copy_from_slice(&s.a);
-                w.ab[nx * nx..].copy_from_slice(&s.b);
-            }
-            for j in 0..nx {
-                for i in 0..ng {
-                    w.cd[i + j * ng] = s.c[i + j * ng];
-                }
-            }
-            for j in 0..nu {
-                for i in 0..ng {
-                    w.cd[i + (nx + j) * ng] = s.d[i + j * ng];
-                }
-            }
+            let s = &w.qp;
+            let side = &mut w.side;
             let mut set = |i: usize, lo: f64, hi: f64, on: bool| {
                 let lo_on = on && lo != f64::NEG_INFINITY;
                 let hi_on = on && hi != f64::INFINITY;
-                w.ml[i] = if lo_on { 1.0 } else { 0.0 };
-                w.mu[i] = if hi_on { 1.0 } else { 0.0 };
-                w.lb[i] = if lo_on { lo } else { 0.0 };
-                w.ub[i] = if hi_on { hi } else { 0.0 };
+                side.ml[i] = if lo_on { 1.0 } else { 0.0 };
+                side.mu[i] = if hi_on { 1.0 } else { 0.0 };
+                side.lb[i] = if lo_on { lo } else { 0.0 };
+                side.ub[i] = if hi_on { hi } else { 0.0 };
                 usize::from(lo_on) + usize::from(hi_on)
             };
             for i in 0..nx {
@@ -639,29 +709,29 @@ impl QpSolver {
             for i in 0..ng {
                 ncomp += set(nz + i, s.lg[i], s.ug[i], true);
             }
-            for i in 0..m_rows(nz, ng) {
+            for i in 0..nz + ng {
                 let soft = i >= nz && s.soft[i - nz].is_some();
-                if !soft && w.ml[i] != 0.0 && w.mu[i] != 0.0 && w.lb[i] > w.ub[i] {
+                if !soft && side.ml[i] != 0.0 && side.mu[i] != 0.0 && side.lb[i] > side.ub[i] {
                     crossed = true;
                 }
             }
             for i in 0..ng {
                 match s.soft[i] {
                     Some(p) => {
-                        w.l1[i] = p.l1;
-                        w.l2[i] = p.l2;
+                        side.l1[i] = p.l1;
+                        side.l2[i] = p.l2;
                         gmax = gmax.max(la::abs(p.l1));
-                        w.sl_on[i] = w.ml[nz + i] != 0.0;
-                        w.su_on[i] = w.mu[nz + i] != 0.0;
+                        side.sl_on[i] = side.ml[nz + i] != 0.0;
+                        side.su_on[i] = side.mu[nz + i] != 0.0;
                     }
                     None => {
-                        w.l1[i] = 0.0;
-                        w.l2[i] = 0.0;
-                        w.sl_on[i] = false;
-                        w.su_on[i] = false;
+                        side.l1[i] = 0.0;
+                        side.l2[i] = 0.0;
+                        side.sl_on[i] = false;
+                        side.su_on[i] = false;
                     }
                 }
-                ncomp += usize::from(w.sl_on[i]) + usize::from(w.su_on[i]);
+                ncomp += usize::from(side.sl_on[i]) + usize::from(side.su_on[i]);
             }
         }
         self.ncomp = ncomp;
@@ -671,84 +741,59 @@ impl QpSolver {
 
     /// Cold start: inputs at zero (moved inside finite boxes), states rolled out through the
     /// dynamics, slacks and multipliers at `INIT_INTERIOR` or the distance to the bound.
-    fn init_cold(&mut self, qp: &OcpQp) {
+    fn init_cold(&mut self) {
         let nx = self.nx;
         let n = self.st.len() - 1;
-        self.st[0].z[..nx].copy_from_slice(&qp.x0);
+        self.st[0].it.z[..nx].copy_from_slice(self.x0);
         for k in 0..=n {
             {
                 let w = &mut self.st[k];
                 let nz = w.nz;
                 for i in nx..nz {
-                    let (lo_on, hi_on) = (w.ml[i] != 0.0, w.mu[i] != 0.0);
-                    w.z[i] = match (lo_on, hi_on) {
-                        (true, true) => 0.5 * (w.lb[i] + w.ub[i]),
-                        (true, false) => w.lb[i].max(0.0),
-                        (false, true) => w.ub[i].min(0.0),
+                    let (lo_on, hi_on) = (w.side.ml[i] != 0.0, w.side.mu[i] != 0.0);
+                    w.it.z[i] = match (lo_on, hi_on) {
+                        (true, true) => 0.5 * (w.side.lb[i] + w.side.ub[i]),
+                        (true, false) => w.side.lb[i].max(0.0),
+                        (false, true) => w.side.ub[i].min(0.0),
                         (false, false) => 0.0,
                     };
                 }
-                w.pi.iter_mut().for_each(|v| *v = 0.0);
+                w.it.pi.iter_mut().for_each(|v| *v = 0.0);
                 for j in 0..w.ng {
-                    w.s_l[j] = if w.sl_on[j] { INIT_INTERIOR } else { 0.0 };
-                    w.s_u[j] = if w.su_on[j] { INIT_INTERIOR } else { 0.0 };
-                    w.lam_sl[j] = if w.sl_on[j] { INIT_INTERIOR } else { 0.0 };
-                    w.lam_su[j] = if w.su_on[j] { INIT_INTERIOR } else { 0.0 };
+                    w.it.s_l[j] = if w.side.sl_on[j] { INIT_INTERIOR } else { 0.0 };
+                    w.it.s_u[j] = if w.side.su_on[j] { INIT_INTERIOR } else { 0.0 };
+                    w.it.lam_sl[j] = if w.side.sl_on[j] { INIT_INTERIOR } else { 0.0 };
+                    w.it.lam_su[j] = if w.side.su_on[j] { INIT_INTERIOR } else { 0.0 };
                 }
             }
             if k < n {
                 let (cur, next) = self.st.split_at_mut(k + 1);
                 let w = &cur[k];
-                let s = &qp.stages[k];
-                let xn = &mut next[0].z[..nx];
-                xn.copy_from_slice(&s.bvec);
-                la::gemv_n(nx, w.nz, 1.0, &w.ab, &w.z, 1.0, xn);
+                let xn = &mut next[0].it.z[..nx];
+                xn.copy_from_slice(w.qp.bvec);
+                la::gemv_n(nx, w.nz, 1.0, w.qp.ab, w.it.z, 1.0, xn);
             }
             self.push_inside(k, INIT_INTERIOR, false);
         }
     }
 
-    /// Warm start from `sol`, pushed into the interior (slacks and multipliers floored).
-    fn init_warm(&mut self, qp: &OcpQp, sol: &QpSolution) {
+    /// Warm start from the iterate in the block (x_0 set to the data's), pushed into the
+    /// interior (slacks and multipliers floored).
+    fn init_warm(&mut self) {
         let nx = self.nx;
         let n = self.st.len() - 1;
+        self.st[0].it.z[..nx].copy_from_slice(self.x0);
         for k in 0..=n {
             let w = &mut self.st[k];
             let nz = w.nz;
-            if k == 0 {
-                w.z[..nx].copy_from_slice(&qp.x0);
-            } else {
-                w.z[..nx].copy_from_slice(&sol.x[k]);
-            }
-            if k < n {
-                w.z[nx..nz].copy_from_slice(&sol.u[k]);
-                w.pi.copy_from_slice(&sol.pi[k]);
-            }
-            for i in 0..nx {
-                w.lam_l[i] = sol.lam_lbx[k][i];
-                w.lam_u[i] = sol.lam_ubx[k][i];
-            }
-            for i in 0..w.nu {
-                w.lam_l[nx + i] = sol.lam_lbu[k][i];
-                w.lam_u[nx + i] = sol.lam_ubu[k][i];
-            }
             for j in 0..w.ng {
-                w.lam_l[nz + j] = sol.lam_lg[k][j];
-                w.lam_u[nz + j] = sol.lam_ug[k][j];
-                w.s_l[j] = if w.sl_on[j] { sol.sl[k][j].max(WARM_FLOOR) } else { 0.0 };
-                w.s_u[j] = if w.su_on[j] { sol.su[k][j].max(WARM_FLOOR) } else { 0.0 };
-                // The slack-bound multipliers are not part of QpSolution: take them from the
+                let (side, it) = (&w.side, &mut w.it);
+                it.s_l[j] = if side.sl_on[j] { it.s_l[j].max(WARM_FLOOR) } else { 0.0 };
+                it.s_u[j] = if side.su_on[j] { it.s_u[j].max(WARM_FLOOR) } else { 0.0 };
+                // The slack-bound multipliers are not part of a solution: take them from the
                 // slack stationarity l1 + l2 s - lam - lam_s = 0.
-                w.lam_sl[j] = if w.sl_on[j] {
-                    (w.l1[j] + w.l2[j] * w.s_l[j] - w.lam_l[nz + j]).max(WARM_FLOOR)
-                } else {
-                    0.0
-                };
-                w.lam_su[j] = if w.su_on[j] {
-                    (w.l1[j] + w.l2[j] * w.s_u[j] - w.lam_u[nz + j]).max(WARM_FLOOR)
-                } else {
-                    0.0
-                };
+                it.lam_sl[j] = if side.sl_on[j] { (side.l1[j] + side.l2[j] * it.s_l[j] - it.lam_l[nz + j]).max(WARM_FLOOR) } else { 0.0 };
+                it.lam_su[j] = if side.su_on[j] { (side.l1[j] + side.l2[j] * it.s_u[j] - it.lam_u[nz + j]).max(WARM_FLOOR) } else { 0.0 };
             }
             self.push_inside(k, WARM_FLOOR, true);
         }
@@ -759,29 +804,29 @@ impl QpSolver {
     fn push_inside(&mut self, k: usize, floor: f64, keep_lam: bool) {
         let w = &mut self.st[k];
         let (nz, ng) = (w.nz, w.ng);
-        w.rowv[..nz].copy_from_slice(&w.z);
-        la::gemv_n(ng, nz, 1.0, &w.cd, &w.z, 0.0, &mut w.rowv[nz..]);
+        w.cond.rowv[..nz].copy_from_slice(&w.it.z);
+        la::gemv_n(ng, nz, 1.0, &w.qp.cd, &w.it.z, 0.0, &mut w.cond.rowv[nz..]);
         for i in 0..w.m {
-            let (su, sl) = if i >= nz { (w.s_u[i - nz], w.s_l[i - nz]) } else { (0.0, 0.0) };
-            if w.mu[i] != 0.0 {
-                w.t_u[i] = (w.ub[i] + su - w.rowv[i]).max(floor);
-                w.lam_u[i] = if keep_lam { w.lam_u[i].max(floor) } else { floor };
+            let (su, sl) = if i >= nz { (w.it.s_u[i - nz], w.it.s_l[i - nz]) } else { (0.0, 0.0) };
+            if w.side.mu[i] != 0.0 {
+                w.it.t_u[i] = (w.side.ub[i] + su - w.cond.rowv[i]).max(floor);
+                w.it.lam_u[i] = if keep_lam { w.it.lam_u[i].max(floor) } else { floor };
             } else {
-                w.t_u[i] = 1.0;
-                w.lam_u[i] = 0.0;
+                w.it.t_u[i] = 1.0;
+                w.it.lam_u[i] = 0.0;
             }
-            if w.ml[i] != 0.0 {
-                w.t_l[i] = (w.rowv[i] + sl - w.lb[i]).max(floor);
-                w.lam_l[i] = if keep_lam { w.lam_l[i].max(floor) } else { floor };
+            if w.side.ml[i] != 0.0 {
+                w.it.t_l[i] = (w.cond.rowv[i] + sl - w.side.lb[i]).max(floor);
+                w.it.lam_l[i] = if keep_lam { w.it.lam_l[i].max(floor) } else { floor };
             } else {
-                w.t_l[i] = 1.0;
-                w.lam_l[i] = 0.0;
+                w.it.t_l[i] = 1.0;
+                w.it.lam_l[i] = 0.0;
             }
         }
     }
 
     /// Residuals of the KKT conditions at the current iterate (on the unscaled problem).
-    fn residuals(&mut self, qp: &OcpQp) -> Residuals {
+    fn residuals(&mut self) -> Residuals {
         let nx = self.nx;
         let n = self.st.len() - 1;
         let mut r = Residuals { finite: true, ..Residuals::default() };
@@ -790,98 +835,100 @@ impl QpSolver {
             let (cur, next) = self.st.split_at_mut(k + 1);
             let (prev, w) = cur.split_at_mut(k);
             let w = &mut w[0];
-            let s = &qp.stages[k];
             let (nu, ng, nz, m) = (w.nu, w.ng, w.nz, w.m);
             // Row values and inequality residuals.
-            w.rowv[..nz].copy_from_slice(&w.z);
-            la::gemv_n(ng, nz, 1.0, &w.cd, &w.z, 0.0, &mut w.rowv[nz..]);
+            w.cond.rowv[..nz].copy_from_slice(&w.it.z);
+            la::gemv_n(ng, nz, 1.0, &w.qp.cd, &w.it.z, 0.0, &mut w.cond.rowv[nz..]);
             for i in 0..m {
-                let (su, sl) = if i >= nz { (w.s_u[i - nz], w.s_l[i - nz]) } else { (0.0, 0.0) };
-                w.r_tu[i] = w.mu[i] * (w.rowv[i] - w.ub[i] - su + w.t_u[i]);
-                w.r_tl[i] = w.ml[i] * (w.lb[i] - sl - w.rowv[i] + w.t_l[i]);
-                r.ineq = r.ineq.max(la::abs(w.r_tu[i])).max(la::abs(w.r_tl[i]));
-                comp += w.mu[i] * w.t_u[i] * w.lam_u[i] + w.ml[i] * w.t_l[i] * w.lam_l[i];
-                r.ynorm = r.ynorm.max(w.lam_u[i]).max(w.lam_l[i]);
+                let (su, sl) = if i >= nz { (w.it.s_u[i - nz], w.it.s_l[i - nz]) } else { (0.0, 0.0) };
+                w.res.r_tu[i] = w.side.mu[i] * (w.cond.rowv[i] - w.side.ub[i] - su + w.it.t_u[i]);
+                w.res.r_tl[i] = w.side.ml[i] * (w.side.lb[i] - sl - w.cond.rowv[i] + w.it.t_l[i]);
+                r.ineq = r.ineq.max(la::abs(w.res.r_tu[i])).max(la::abs(w.res.r_tl[i]));
+                comp += w.side.mu[i] * w.it.t_u[i] * w.it.lam_u[i] + w.side.ml[i] * w.it.t_l[i] * w.it.lam_l[i];
+                r.ynorm = r.ynorm.max(w.it.lam_u[i]).max(w.it.lam_l[i]);
                 // h^T y: constant parts -ub and lb (x_0 is constant at stage 0).
                 let (cx, lamd) = if k == 0 && i >= nz {
                     let j = i - nz;
                     let mut cx0 = 0.0;
                     for c in 0..nx {
-                        cx0 += w.cd[j + c * ng] * w.z[c];
+                        cx0 += w.qp.cd[j + c * ng] * w.it.z[c];
                     }
-                    (cx0, w.lam_u[i] - w.lam_l[i])
+                    (cx0, w.it.lam_u[i] - w.it.lam_l[i])
                 } else {
                     (0.0, 0.0)
                 };
-                r.hty += -w.lam_u[i] * w.ub[i] + w.lam_l[i] * w.lb[i] + cx * lamd;
+                r.hty += -w.it.lam_u[i] * w.side.ub[i] + w.it.lam_l[i] * w.side.lb[i] + cx * lamd;
             }
             // Stationarity, first without the cost (G^T y) for the certificate.
             for i in 0..m {
-                w.q_row[i] = w.lam_u[i] - w.lam_l[i];
+                w.cond.q_row[i] = w.it.lam_u[i] - w.it.lam_l[i];
             }
-            w.r_z[..nz].copy_from_slice(&w.q_row[..nz]);
-            la::gemv_t(ng, nz, 1.0, &w.cd, &w.q_row[nz..], 1.0, &mut w.r_z);
+            w.res.r_z[..nz].copy_from_slice(&w.cond.q_row[..nz]);
+            la::gemv_t(ng, nz, 1.0, &w.qp.cd, &w.cond.q_row[nz..], 1.0, &mut w.res.r_z);
             if k < n {
-                la::gemv_t(nx, nz, 1.0, &w.ab, &w.pi, 1.0, &mut w.r_z);
-                for &p in &w.pi {
+                la::gemv_t(nx, nz, 1.0, &w.qp.ab, &w.it.pi, 1.0, &mut w.res.r_z);
+                for &p in w.it.pi.iter() {
                     r.ynorm = r.ynorm.max(la::abs(p));
                 }
             }
             if k > 0 {
-                let pprev = &prev[k - 1].pi;
+                let pprev = &prev[k - 1].it.pi;
                 for i in 0..nx {
-                    w.r_z[i] -= pprev[i];
+                    w.res.r_z[i] -= pprev[i];
                 }
             }
             let first = if k == 0 { nx } else { 0 };
             for i in first..nz {
-                r.gty = r.gty.max(la::abs(w.r_z[i]));
+                r.gty = r.gty.max(la::abs(w.res.r_z[i]));
             }
-            la::gemv_n(nz, nz, 1.0, &w.h, &w.z, 1.0, &mut w.r_z);
+            la::gemv_n(nz, nz, 1.0, hess(&w.qp, w.hreg, w.use_hreg), w.it.z, 1.0, w.res.r_z);
             for i in 0..nz {
-                w.r_z[i] += s.g[i];
+                w.res.r_z[i] += w.qp.g[i];
+            }
+            for i in w.nx..nz {
+                w.res.r_z[i] += w.lq.u_shift * w.it.z[i];
             }
             for i in first..nz {
-                r.stat = r.stat.max(la::abs(w.r_z[i]));
+                r.stat = r.stat.max(la::abs(w.res.r_z[i]));
             }
             for j in 0..ng {
-                if w.su_on[j] {
-                    let lt = -w.lam_u[nz + j] - w.lam_su[j];
+                if w.side.su_on[j] {
+                    let lt = -w.it.lam_u[nz + j] - w.it.lam_su[j];
                     r.gty = r.gty.max(la::abs(lt));
-                    w.r_su[j] = w.l1[j] + w.l2[j] * w.s_u[j] + lt;
-                    r.stat = r.stat.max(la::abs(w.r_su[j]));
-                    comp += w.s_u[j] * w.lam_su[j];
-                    r.ynorm = r.ynorm.max(w.lam_su[j]);
+                    w.res.r_su[j] = w.side.l1[j] + w.side.l2[j] * w.it.s_u[j] + lt;
+                    r.stat = r.stat.max(la::abs(w.res.r_su[j]));
+                    comp += w.it.s_u[j] * w.it.lam_su[j];
+                    r.ynorm = r.ynorm.max(w.it.lam_su[j]);
                 } else {
-                    w.r_su[j] = 0.0;
+                    w.res.r_su[j] = 0.0;
                 }
-                if w.sl_on[j] {
-                    let lt = -w.lam_l[nz + j] - w.lam_sl[j];
+                if w.side.sl_on[j] {
+                    let lt = -w.it.lam_l[nz + j] - w.it.lam_sl[j];
                     r.gty = r.gty.max(la::abs(lt));
-                    w.r_sl[j] = w.l1[j] + w.l2[j] * w.s_l[j] + lt;
-                    r.stat = r.stat.max(la::abs(w.r_sl[j]));
-                    comp += w.s_l[j] * w.lam_sl[j];
-                    r.ynorm = r.ynorm.max(w.lam_sl[j]);
+                    w.res.r_sl[j] = w.side.l1[j] + w.side.l2[j] * w.it.s_l[j] + lt;
+                    r.stat = r.stat.max(la::abs(w.res.r_sl[j]));
+                    comp += w.it.s_l[j] * w.it.lam_sl[j];
+                    r.ynorm = r.ynorm.max(w.it.lam_sl[j]);
                 } else {
-                    w.r_sl[j] = 0.0;
+                    w.res.r_sl[j] = 0.0;
                 }
             }
             // Dynamics residual rb = A x + B u + b - x_{k+1}.
             if k < n {
-                let xn = &next[0].z[..nx];
+                let xn = &next[0].it.z[..nx];
                 for i in 0..nx {
-                    w.rb[i] = s.bvec[i] - xn[i];
+                    w.lq.rb[i] = w.qp.bvec[i] - xn[i];
                 }
-                la::gemv_n(nx, nz, 1.0, &w.ab, &w.z, 1.0, &mut w.rb);
+                la::gemv_n(nx, nz, 1.0, &w.qp.ab, &w.it.z, 1.0, &mut w.lq.rb);
                 for i in 0..nx {
-                    r.eq = r.eq.max(la::abs(w.rb[i]));
+                    r.eq = r.eq.max(la::abs(w.lq.rb[i]));
                     // h^T y: the constant b_k (+ A_0 x_0 at stage 0).
-                    r.hty += w.pi[i] * s.bvec[i];
+                    r.hty += w.it.pi[i] * w.qp.bvec[i];
                 }
                 if k == 0 {
                     for c in 0..nx {
                         for i in 0..nx {
-                            r.hty += w.pi[i] * w.ab[i + c * nx] * w.z[c];
+                            r.hty += w.it.pi[i] * w.qp.ab[i + c * nx] * w.it.z[c];
                         }
                     }
                 }
@@ -910,36 +957,39 @@ impl QpSolver {
         for w in self.st.iter_mut() {
             let (ng, nz, m) = (w.ng, w.nz, w.m);
             for i in 0..m {
-                w.w_u[i] = w.mu[i] * w.lam_u[i] / w.t_u[i];
-                w.w_l[i] = w.ml[i] * w.lam_l[i] / w.t_l[i];
-                w.w_row[i] = w.w_u[i] + w.w_l[i];
+                w.cond.w_u[i] = w.side.mu[i] * w.it.lam_u[i] / w.it.t_u[i];
+                w.cond.w_l[i] = w.side.ml[i] * w.it.lam_l[i] / w.it.t_l[i];
+                w.cond.w_row[i] = w.cond.w_u[i] + w.cond.w_l[i];
             }
             for j in 0..ng {
                 let i = nz + j;
                 let mut wr = 0.0;
-                if w.su_on[j] {
-                    let ws = w.lam_su[j] / w.s_u[j];
-                    let q = w.l2[j] + w.w_u[i] + ws;
-                    w.big_q_u[j] = q;
-                    wr += w.w_u[i] * (w.l2[j] + ws) / q;
+                if w.side.su_on[j] {
+                    let ws = w.it.lam_su[j] / w.it.s_u[j];
+                    let q = w.side.l2[j] + w.cond.w_u[i] + ws;
+                    w.cond.big_q_u[j] = q;
+                    wr += w.cond.w_u[i] * (w.side.l2[j] + ws) / q;
                 } else {
-                    wr += w.w_u[i];
+                    wr += w.cond.w_u[i];
                 }
-                if w.sl_on[j] {
-                    let ws = w.lam_sl[j] / w.s_l[j];
-                    let q = w.l2[j] + w.w_l[i] + ws;
-                    w.big_q_l[j] = q;
-                    wr += w.w_l[i] * (w.l2[j] + ws) / q;
+                if w.side.sl_on[j] {
+                    let ws = w.it.lam_sl[j] / w.it.s_l[j];
+                    let q = w.side.l2[j] + w.cond.w_l[i] + ws;
+                    w.cond.big_q_l[j] = q;
+                    wr += w.cond.w_l[i] * (w.side.l2[j] + ws) / q;
                 } else {
-                    wr += w.w_l[i];
+                    wr += w.cond.w_l[i];
                 }
-                w.w_row[i] = wr;
+                w.cond.w_row[i] = wr;
             }
-            w.hc.copy_from_slice(&w.h);
+            w.lq.hc.copy_from_slice(hess(&w.qp, w.hreg, w.use_hreg));
             for i in 0..nz {
-                w.hc[i + i * nz] += w.w_row[i];
+                w.lq.hc[i + i * nz] += w.cond.w_row[i];
             }
-            la::syrk_tn_diag(nz, ng, &w.cd, &w.w_row[nz..], &mut w.hc);
+            for i in w.nx..nz {
+                w.lq.hc[i + i * nz] += w.lq.u_shift;
+            }
+            la::syrk_tn_diag(nz, ng, &w.qp.cd, &w.cond.w_row[nz..], &mut w.lq.hc);
         }
     }
 
@@ -948,22 +998,22 @@ impl QpSolver {
     fn comp_rhs(&mut self, target: f64, corrector: bool) {
         for w in self.st.iter_mut() {
             for i in 0..w.m {
-                let (mut cu, mut cl) = (w.t_u[i] * w.lam_u[i] - target, w.t_l[i] * w.lam_l[i] - target);
+                let (mut cu, mut cl) = (w.it.t_u[i] * w.it.lam_u[i] - target, w.it.t_l[i] * w.it.lam_l[i] - target);
                 if corrector {
-                    cu += w.dt_u[i] * w.dlam_u[i];
-                    cl += w.dt_l[i] * w.dlam_l[i];
+                    cu += w.step.t_u[i] * w.step.lam_u[i];
+                    cl += w.step.t_l[i] * w.step.lam_l[i];
                 }
-                w.c_u[i] = w.mu[i] * cu;
-                w.c_l[i] = w.ml[i] * cl;
+                w.res.c_u[i] = w.side.mu[i] * cu;
+                w.res.c_l[i] = w.side.ml[i] * cl;
             }
             for j in 0..w.ng {
-                let (mut cu, mut cl) = (w.s_u[j] * w.lam_su[j] - target, w.s_l[j] * w.lam_sl[j] - target);
+                let (mut cu, mut cl) = (w.it.s_u[j] * w.it.lam_su[j] - target, w.it.s_l[j] * w.it.lam_sl[j] - target);
                 if corrector {
-                    cu += w.ds_u[j] * w.dlam_su[j];
-                    cl += w.ds_l[j] * w.dlam_sl[j];
+                    cu += w.step.s_u[j] * w.step.lam_su[j];
+                    cl += w.step.s_l[j] * w.step.lam_sl[j];
                 }
-                w.c_su[j] = if w.su_on[j] { cu } else { 0.0 };
-                w.c_sl[j] = if w.sl_on[j] { cl } else { 0.0 };
+                w.res.c_su[j] = if w.side.su_on[j] { cu } else { 0.0 };
+                w.res.c_sl[j] = if w.side.sl_on[j] { cl } else { 0.0 };
             }
         }
     }
@@ -973,69 +1023,69 @@ impl QpSolver {
         for w in self.st.iter_mut() {
             let (ng, nz, m) = (w.ng, w.nz, w.m);
             for i in 0..m {
-                let qu = w.mu[i] * (w.lam_u[i] * w.r_tu[i] - w.c_u[i]) / w.t_u[i];
-                let ql = w.ml[i] * (w.lam_l[i] * w.r_tl[i] - w.c_l[i]) / w.t_l[i];
-                w.q_row[i] = qu - ql;
+                let qu = w.side.mu[i] * (w.it.lam_u[i] * w.res.r_tu[i] - w.res.c_u[i]) / w.it.t_u[i];
+                let ql = w.side.ml[i] * (w.it.lam_l[i] * w.res.r_tl[i] - w.res.c_l[i]) / w.it.t_l[i];
+                w.cond.q_row[i] = qu - ql;
             }
             for j in 0..ng {
                 let i = nz + j;
                 // q~ = q - W rho / Q with rho = rho' + q, written as
                 // (q (l2 + W_s) - W rho') / Q to avoid cancelling two huge terms when W >> W_s.
-                if w.su_on[j] {
-                    let qu = (w.lam_u[i] * w.r_tu[i] - w.c_u[i]) / w.t_u[i];
-                    let ws = w.lam_su[j] / w.s_u[j];
-                    let rho_p = -w.r_su[j] - w.c_su[j] / w.s_u[j];
-                    w.rho_u[j] = rho_p + qu;
-                    let qt = (qu * (w.l2[j] + ws) - w.w_u[i] * rho_p) / w.big_q_u[j];
-                    w.q_row[i] += qt - qu;
+                if w.side.su_on[j] {
+                    let qu = (w.it.lam_u[i] * w.res.r_tu[i] - w.res.c_u[i]) / w.it.t_u[i];
+                    let ws = w.it.lam_su[j] / w.it.s_u[j];
+                    let rho_p = -w.res.r_su[j] - w.res.c_su[j] / w.it.s_u[j];
+                    w.cond.rho_u[j] = rho_p + qu;
+                    let qt = (qu * (w.side.l2[j] + ws) - w.cond.w_u[i] * rho_p) / w.cond.big_q_u[j];
+                    w.cond.q_row[i] += qt - qu;
                 }
-                if w.sl_on[j] {
-                    let ql = (w.lam_l[i] * w.r_tl[i] - w.c_l[i]) / w.t_l[i];
-                    let ws = w.lam_sl[j] / w.s_l[j];
-                    let rho_p = -w.r_sl[j] - w.c_sl[j] / w.s_l[j];
-                    w.rho_l[j] = rho_p + ql;
-                    let qt = (ql * (w.l2[j] + ws) - w.w_l[i] * rho_p) / w.big_q_l[j];
+                if w.side.sl_on[j] {
+                    let ql = (w.it.lam_l[i] * w.res.r_tl[i] - w.res.c_l[i]) / w.it.t_l[i];
+                    let ws = w.it.lam_sl[j] / w.it.s_l[j];
+                    let rho_p = -w.res.r_sl[j] - w.res.c_sl[j] / w.it.s_l[j];
+                    w.cond.rho_l[j] = rho_p + ql;
+                    let qt = (ql * (w.side.l2[j] + ws) - w.cond.w_l[i] * rho_p) / w.cond.big_q_l[j];
                     // q_row holds q_u - q_l; the lower side enters with a minus sign.
-                    w.q_row[i] -= qt - ql;
+                    w.cond.q_row[i] -= qt - ql;
                 }
             }
-            w.gc.copy_from_slice(&w.r_z);
+            w.lq.gc.copy_from_slice(&w.res.r_z);
             for i in 0..nz {
-                w.gc[i] += w.q_row[i];
+                w.lq.gc[i] += w.cond.q_row[i];
             }
-            la::gemv_t(ng, nz, 1.0, &w.cd, &w.q_row[nz..], 1.0, &mut w.gc);
+            la::gemv_t(ng, nz, 1.0, &w.qp.cd, &w.cond.q_row[nz..], 1.0, &mut w.lq.gc);
         }
         riccati::solve(&mut self.st);
         for w in self.st.iter_mut() {
             let (ng, nz, m) = (w.ng, w.nz, w.m);
-            w.rowv[..nz].copy_from_slice(&w.dz);
-            la::gemv_n(ng, nz, 1.0, &w.cd, &w.dz, 0.0, &mut w.rowv[nz..]);
+            w.cond.rowv[..nz].copy_from_slice(&w.step.z);
+            la::gemv_n(ng, nz, 1.0, &w.qp.cd, &w.step.z, 0.0, &mut w.cond.rowv[nz..]);
             for i in 0..m {
-                let v = w.rowv[i];
+                let v = w.cond.rowv[i];
                 let (mut dsu, mut dsl) = (0.0, 0.0);
                 if i >= nz {
                     let j = i - nz;
-                    if w.su_on[j] {
-                        dsu = (w.rho_u[j] + w.w_u[i] * v) / w.big_q_u[j];
-                        w.dlam_su[j] = (-w.c_su[j] - w.lam_su[j] * dsu) / w.s_u[j];
+                    if w.side.su_on[j] {
+                        dsu = (w.cond.rho_u[j] + w.cond.w_u[i] * v) / w.cond.big_q_u[j];
+                        w.step.lam_su[j] = (-w.res.c_su[j] - w.it.lam_su[j] * dsu) / w.it.s_u[j];
                     } else {
-                        w.dlam_su[j] = 0.0;
+                        w.step.lam_su[j] = 0.0;
                     }
-                    if w.sl_on[j] {
-                        dsl = (w.rho_l[j] - w.w_l[i] * v) / w.big_q_l[j];
-                        w.dlam_sl[j] = (-w.c_sl[j] - w.lam_sl[j] * dsl) / w.s_l[j];
+                    if w.side.sl_on[j] {
+                        dsl = (w.cond.rho_l[j] - w.cond.w_l[i] * v) / w.cond.big_q_l[j];
+                        w.step.lam_sl[j] = (-w.res.c_sl[j] - w.it.lam_sl[j] * dsl) / w.it.s_l[j];
                     } else {
-                        w.dlam_sl[j] = 0.0;
+                        w.step.lam_sl[j] = 0.0;
                     }
-                    w.ds_u[j] = dsu;
-                    w.ds_l[j] = dsl;
+                    w.step.s_u[j] = dsu;
+                    w.step.s_l[j] = dsl;
                 }
-                let dtu = w.mu[i] * (-w.r_tu[i] - v + dsu);
-                let dtl = w.ml[i] * (-w.r_tl[i] + v + dsl);
-                w.dt_u[i] = dtu;
-                w.dt_l[i] = dtl;
-                w.dlam_u[i] = w.mu[i] * (-w.c_u[i] - w.lam_u[i] * dtu) / w.t_u[i];
-                w.dlam_l[i] = w.ml[i] * (-w.c_l[i] - w.lam_l[i] * dtl) / w.t_l[i];
+                let dtu = w.side.mu[i] * (-w.res.r_tu[i] - v + dsu);
+                let dtl = w.side.ml[i] * (-w.res.r_tl[i] + v + dsl);
+                w.step.t_u[i] = dtu;
+                w.step.t_l[i] = dtl;
+                w.step.lam_u[i] = w.side.mu[i] * (-w.res.c_u[i] - w.it.lam_u[i] * dtu) / w.it.t_u[i];
+                w.step.lam_l[i] = w.side.ml[i] * (-w.res.c_l[i] - w.it.lam_l[i] * dtl) / w.it.t_l[i];
             }
         }
     }
@@ -1054,76 +1104,69 @@ impl QpSolver {
             let w = &mut w[0];
             let (ng, nz, m) = (w.ng, w.nz, w.m);
             for i in 0..m {
-                w.q_row[i] = w.dlam_u[i] - w.dlam_l[i];
+                w.cond.q_row[i] = w.step.lam_u[i] - w.step.lam_l[i];
             }
             // e_z = r_z + H dz + [A B]^T dpi_k - [dpi_{k-1}; 0] + rows^T dlam.
-            w.tmp[..nz].copy_from_slice(&w.r_z);
-            la::gemv_n(nz, nz, 1.0, &w.h, &w.dz, 1.0, &mut w.tmp);
-            for i in 0..nz {
-                w.tmp[i] += w.q_row[i];
+            w.cond.tmp[..nz].copy_from_slice(&w.res.r_z);
+            la::gemv_n(nz, nz, 1.0, hess(&w.qp, w.hreg, w.use_hreg), w.step.z, 1.0, w.cond.tmp);
+            for i in w.nx..nz {
+                w.cond.tmp[i] += w.lq.u_shift * w.step.z[i];
             }
-            la::gemv_t(ng, nz, 1.0, &w.cd, &w.q_row[nz..], 1.0, &mut w.tmp);
+            for i in 0..nz {
+                w.cond.tmp[i] += w.cond.q_row[i];
+            }
+            la::gemv_t(ng, nz, 1.0, &w.qp.cd, &w.cond.q_row[nz..], 1.0, &mut w.cond.tmp);
             if k < n {
-                la::gemv_t(nx, nz, 1.0, &w.ab, &w.dpi, 1.0, &mut w.tmp);
+                la::gemv_t(nx, nz, 1.0, &w.qp.ab, &w.step.pi, 1.0, &mut w.cond.tmp);
             }
             if k > 0 {
                 for i in 0..nx {
-                    w.tmp[i] -= prev[k - 1].dpi[i];
+                    w.cond.tmp[i] -= prev[k - 1].step.pi[i];
                 }
             }
             for j in 0..ng {
-                w.r_su[j] = if w.su_on[j] { w.r_su[j] + w.l2[j] * w.ds_u[j] - w.dlam_u[nz + j] - w.dlam_su[j] } else { 0.0 };
-                w.r_sl[j] = if w.sl_on[j] { w.r_sl[j] + w.l2[j] * w.ds_l[j] - w.dlam_l[nz + j] - w.dlam_sl[j] } else { 0.0 };
+                w.res.r_su[j] = if w.side.su_on[j] { w.res.r_su[j] + w.side.l2[j] * w.step.s_u[j] - w.step.lam_u[nz + j] - w.step.lam_su[j] } else { 0.0 };
+                w.res.r_sl[j] = if w.side.sl_on[j] { w.res.r_sl[j] + w.side.l2[j] * w.step.s_l[j] - w.step.lam_l[nz + j] - w.step.lam_sl[j] } else { 0.0 };
             }
             let first = if k == 0 { nx } else { 0 };
             for i in first..nz {
-                defect = defect.max(la::abs(w.tmp[i]));
+                defect = defect.max(la::abs(w.cond.tmp[i]));
             }
             for j in 0..ng {
-                defect = defect.max(la::abs(w.r_su[j])).max(la::abs(w.r_sl[j]));
+                defect = defect.max(la::abs(w.res.r_su[j])).max(la::abs(w.res.r_sl[j]));
             }
-            w.r_z.copy_from_slice(&w.tmp[..nz]);
+            w.res.r_z.copy_from_slice(&w.cond.tmp[..nz]);
             // The other rows of the Newton system hold exactly by construction.
-            w.r_tl.iter_mut().for_each(|v| *v = 0.0);
-            w.r_tu.iter_mut().for_each(|v| *v = 0.0);
-            w.c_l.iter_mut().for_each(|v| *v = 0.0);
-            w.c_u.iter_mut().for_each(|v| *v = 0.0);
-            w.c_sl.iter_mut().for_each(|v| *v = 0.0);
-            w.c_su.iter_mut().for_each(|v| *v = 0.0);
-            w.rb.iter_mut().for_each(|v| *v = 0.0);
+            w.res.r_tl.iter_mut().for_each(|v| *v = 0.0);
+            w.res.r_tu.iter_mut().for_each(|v| *v = 0.0);
+            w.res.c_l.iter_mut().for_each(|v| *v = 0.0);
+            w.res.c_u.iter_mut().for_each(|v| *v = 0.0);
+            w.res.c_sl.iter_mut().for_each(|v| *v = 0.0);
+            w.res.c_su.iter_mut().for_each(|v| *v = 0.0);
+            w.lq.rb.iter_mut().for_each(|v| *v = 0.0);
         }
         if !(defect > thresh) {
             return false;
         }
         for w in self.st.iter_mut() {
-            let mut bk = core::mem::take(&mut w.bk);
-            for (b, d) in bk.iter_mut().zip(w.step_mut()) {
-                b.copy_from_slice(d);
-            }
-            w.bk = bk;
+            w.bk.copy_from(&w.step);
         }
         self.newton_step();
         for w in self.st.iter_mut() {
-            let bk = core::mem::take(&mut w.bk);
-            for (b, d) in bk.iter().zip(w.step_mut()) {
-                for (x, y) in d.iter_mut().zip(b) {
-                    *x += y;
-                }
-            }
-            w.bk = bk;
+            w.step.add(&w.bk);
         }
         true
     }
 
     /// Up to `MAX_REFINE` refinement passes, until the defect is far below `tol_stat`.
-    fn refine_all(&mut self, qp: &OcpQp, res_stat: f64, passes: usize) {
+    fn refine_all(&mut self, res_stat: f64, passes: usize) {
         // Only digits that matter: the defect must be small against the tolerance and against
         // the stationarity residual the step is meant to remove.
         let thresh = REFINE_FRACTION * self.settings.tol_stat.max(res_stat);
         for pass in 0..passes {
             if pass > 0 {
                 // `refine` replaced the residuals by the defect; restore them.
-                self.residuals(qp);
+                self.residuals();
             }
             if !self.refine(thresh) {
                 break;
@@ -1134,22 +1177,14 @@ impl QpSolver {
     /// Copies the iterate into `saved` (end-game).
     fn save_iterate(&mut self) {
         for w in self.st.iter_mut() {
-            let mut saved = core::mem::take(&mut w.saved);
-            for (b, v) in saved.iter_mut().zip(w.iterate_mut()) {
-                b.copy_from_slice(v);
-            }
-            w.saved = saved;
+            w.saved.copy_from(&w.it);
         }
     }
 
     /// Restores the iterate saved by `save_iterate`.
     fn restore_iterate(&mut self) {
         for w in self.st.iter_mut() {
-            let saved = core::mem::take(&mut w.saved);
-            for (b, v) in saved.iter().zip(w.iterate_mut()) {
-                v.copy_from_slice(b);
-            }
-            w.saved = saved;
+            w.it.copy_from(&w.saved);
         }
     }
 
@@ -1161,25 +1196,25 @@ impl QpSolver {
                 amax = amax.min(-v / dv);
             }
         };
-        for w in &self.st {
+        for w in self.st.iter() {
             for i in 0..w.m {
-                if w.mu[i] != 0.0 {
-                    test(w.t_u[i], w.dt_u[i]);
-                    test(w.lam_u[i], w.dlam_u[i]);
+                if w.side.mu[i] != 0.0 {
+                    test(w.it.t_u[i], w.step.t_u[i]);
+                    test(w.it.lam_u[i], w.step.lam_u[i]);
                 }
-                if w.ml[i] != 0.0 {
-                    test(w.t_l[i], w.dt_l[i]);
-                    test(w.lam_l[i], w.dlam_l[i]);
+                if w.side.ml[i] != 0.0 {
+                    test(w.it.t_l[i], w.step.t_l[i]);
+                    test(w.it.lam_l[i], w.step.lam_l[i]);
                 }
             }
             for j in 0..w.ng {
-                if w.su_on[j] {
-                    test(w.s_u[j], w.ds_u[j]);
-                    test(w.lam_su[j], w.dlam_su[j]);
+                if w.side.su_on[j] {
+                    test(w.it.s_u[j], w.step.s_u[j]);
+                    test(w.it.lam_su[j], w.step.lam_su[j]);
                 }
-                if w.sl_on[j] {
-                    test(w.s_l[j], w.ds_l[j]);
-                    test(w.lam_sl[j], w.dlam_sl[j]);
+                if w.side.sl_on[j] {
+                    test(w.it.s_l[j], w.step.s_l[j]);
+                    test(w.it.lam_sl[j], w.step.lam_sl[j]);
                 }
             }
         }
@@ -1189,17 +1224,17 @@ impl QpSolver {
     /// Mean complementarity after a step of length `alpha` along the current direction.
     fn mu_after(&self, alpha: f64) -> f64 {
         let mut c = 0.0;
-        for w in &self.st {
+        for w in self.st.iter() {
             for i in 0..w.m {
-                c += w.mu[i] * (w.t_u[i] + alpha * w.dt_u[i]) * (w.lam_u[i] + alpha * w.dlam_u[i]);
-                c += w.ml[i] * (w.t_l[i] + alpha * w.dt_l[i]) * (w.lam_l[i] + alpha * w.dlam_l[i]);
+                c += w.side.mu[i] * (w.it.t_u[i] + alpha * w.step.t_u[i]) * (w.it.lam_u[i] + alpha * w.step.lam_u[i]);
+                c += w.side.ml[i] * (w.it.t_l[i] + alpha * w.step.t_l[i]) * (w.it.lam_l[i] + alpha * w.step.lam_l[i]);
             }
             for j in 0..w.ng {
-                if w.su_on[j] {
-                    c += (w.s_u[j] + alpha * w.ds_u[j]) * (w.lam_su[j] + alpha * w.dlam_su[j]);
+                if w.side.su_on[j] {
+                    c += (w.it.s_u[j] + alpha * w.step.s_u[j]) * (w.it.lam_su[j] + alpha * w.step.lam_su[j]);
                 }
-                if w.sl_on[j] {
-                    c += (w.s_l[j] + alpha * w.ds_l[j]) * (w.lam_sl[j] + alpha * w.dlam_sl[j]);
+                if w.side.sl_on[j] {
+                    c += (w.it.s_l[j] + alpha * w.step.s_l[j]) * (w.it.lam_sl[j] + alpha * w.step.lam_sl[j]);
                 }
             }
         }
@@ -1216,76 +1251,101 @@ impl QpSolver {
             let nx = w.nx;
             // x_0 stays exactly at x0.
             let first = if k == 0 { nx } else { 0 };
-            axpy(&mut w.z[first..], &w.dz[first..]);
-            axpy(&mut w.pi, &w.dpi);
-            axpy(&mut w.t_u, &w.dt_u);
-            axpy(&mut w.t_l, &w.dt_l);
-            axpy(&mut w.lam_u, &w.dlam_u);
-            axpy(&mut w.lam_l, &w.dlam_l);
-            axpy(&mut w.s_u, &w.ds_u);
-            axpy(&mut w.s_l, &w.ds_l);
-            axpy(&mut w.lam_su, &w.dlam_su);
-            axpy(&mut w.lam_sl, &w.dlam_sl);
+            axpy(&mut w.it.z[first..], &w.step.z[first..]);
+            axpy(&mut w.it.pi, &w.step.pi);
+            axpy(&mut w.it.t_u, &w.step.t_u);
+            axpy(&mut w.it.t_l, &w.step.t_l);
+            axpy(&mut w.it.lam_u, &w.step.lam_u);
+            axpy(&mut w.it.lam_l, &w.step.lam_l);
+            axpy(&mut w.it.s_u, &w.step.s_u);
+            axpy(&mut w.it.s_l, &w.step.s_l);
+            axpy(&mut w.it.lam_su, &w.step.lam_su);
+            axpy(&mut w.it.lam_sl, &w.step.lam_sl);
             // Masked sides keep t = 1 so their divisions stay harmless.
             for i in 0..w.m {
-                if w.mu[i] == 0.0 {
-                    w.t_u[i] = 1.0;
+                if w.side.mu[i] == 0.0 {
+                    w.it.t_u[i] = 1.0;
                 }
-                if w.ml[i] == 0.0 {
-                    w.t_l[i] = 1.0;
+                if w.side.ml[i] == 0.0 {
+                    w.it.t_l[i] = 1.0;
                 }
             }
         }
     }
 
     /// `sum 0.5 z^T H z + g^T z` + slack penalties, at the current iterate.
-    fn objective(&mut self, qp: &OcpQp) -> f64 {
+    fn objective(&mut self) -> f64 {
         let mut f = 0.0;
-        for (w, s) in self.st.iter_mut().zip(&qp.stages) {
+        for w in self.st.iter_mut() {
             let nz = w.nz;
-            la::gemv_n(nz, nz, 0.5, &w.h, &w.z, 0.0, &mut w.gbar);
+            let hz = &mut w.lq.gc[..nz];
+            la::gemv_n(nz, nz, 0.5, hess(&w.qp, w.hreg, w.use_hreg), w.it.z, 0.0, hz);
+            for i in w.nx..nz {
+                hz[i] += 0.5 * w.lq.u_shift * w.it.z[i];
+            }
             for i in 0..nz {
-                f += (w.gbar[i] + s.g[i]) * w.z[i];
+                f += (hz[i] + w.qp.g[i]) * w.it.z[i];
             }
             for j in 0..w.ng {
-                if w.su_on[j] {
-                    f += (w.l1[j] + 0.5 * w.l2[j] * w.s_u[j]) * w.s_u[j];
+                if w.side.su_on[j] {
+                    f += (w.side.l1[j] + 0.5 * w.side.l2[j] * w.it.s_u[j]) * w.it.s_u[j];
                 }
-                if w.sl_on[j] {
-                    f += (w.l1[j] + 0.5 * w.l2[j] * w.s_l[j]) * w.s_l[j];
+                if w.side.sl_on[j] {
+                    f += (w.side.l1[j] + 0.5 * w.side.l2[j] * w.it.s_l[j]) * w.it.s_l[j];
                 }
             }
         }
         f
     }
 
+    /// Copies the iterate out into an owned solution.
+    #[cfg(feature = "alloc")]
     fn write_solution(&self, sol: &mut QpSolution) {
         let nx = self.nx;
         let n = self.st.len() - 1;
         for (k, w) in self.st.iter().enumerate() {
             let nz = w.nz;
-            sol.x[k].copy_from_slice(&w.z[..nx]);
+            sol.x[k].copy_from_slice(&w.it.z[..nx]);
             if k < n {
-                sol.u[k].copy_from_slice(&w.z[nx..nz]);
-                sol.pi[k].copy_from_slice(&w.pi);
+                sol.u[k].copy_from_slice(&w.it.z[nx..nz]);
+                sol.pi[k].copy_from_slice(w.it.pi);
             }
-            sol.lam_lbx[k].copy_from_slice(&w.lam_l[..nx]);
-            sol.lam_ubx[k].copy_from_slice(&w.lam_u[..nx]);
-            sol.lam_lbu[k].copy_from_slice(&w.lam_l[nx..nz]);
-            sol.lam_ubu[k].copy_from_slice(&w.lam_u[nx..nz]);
-            sol.lam_lg[k].copy_from_slice(&w.lam_l[nz..]);
-            sol.lam_ug[k].copy_from_slice(&w.lam_u[nz..]);
-            sol.sl[k].copy_from_slice(&w.s_l);
-            sol.su[k].copy_from_slice(&w.s_u);
+            sol.lam_lbx[k].copy_from_slice(&w.it.lam_l[..nx]);
+            sol.lam_ubx[k].copy_from_slice(&w.it.lam_u[..nx]);
+            sol.lam_lbu[k].copy_from_slice(&w.it.lam_l[nx..nz]);
+            sol.lam_ubu[k].copy_from_slice(&w.it.lam_u[nx..nz]);
+            sol.lam_lg[k].copy_from_slice(&w.it.lam_l[nz..]);
+            sol.lam_ug[k].copy_from_slice(&w.it.lam_u[nz..]);
+            sol.sl[k].copy_from_slice(w.it.s_l);
+            sol.su[k].copy_from_slice(w.it.s_u);
+        }
+    }
+
+    /// Copies an owned solution in as the iterate (warm start).
+    #[cfg(feature = "alloc")]
+    fn read_solution(&mut self, sol: &QpSolution) {
+        let nx = self.nx;
+        let n = self.st.len() - 1;
+        for (k, w) in self.st.iter_mut().enumerate() {
+            let nz = w.nz;
+            w.it.z[..nx].copy_from_slice(&sol.x[k]);
+            if k < n {
+                w.it.z[nx..nz].copy_from_slice(&sol.u[k]);
+                w.it.pi.copy_from_slice(&sol.pi[k]);
+            }
+            w.it.lam_l[..nx].copy_from_slice(&sol.lam_lbx[k]);
+            w.it.lam_u[..nx].copy_from_slice(&sol.lam_ubx[k]);
+            w.it.lam_l[nx..nz].copy_from_slice(&sol.lam_lbu[k]);
+            w.it.lam_u[nx..nz].copy_from_slice(&sol.lam_ubu[k]);
+            w.it.lam_l[nz..].copy_from_slice(&sol.lam_lg[k]);
+            w.it.lam_u[nz..].copy_from_slice(&sol.lam_ug[k]);
+            w.it.s_l.copy_from_slice(&sol.sl[k]);
+            w.it.s_u.copy_from_slice(&sol.su[k]);
         }
     }
 }
 
-#[inline]
-fn m_rows(nz: usize, ng: usize) -> usize {
-    nz + ng
-}
-
+#[cfg(feature = "alloc")]
 fn check_solution_shapes(qp: &OcpQp, sol: &QpSolution) -> Result<(), QpError> {
     let n = qp.horizon();
     let nx = qp.nx;
@@ -1332,55 +1392,6 @@ fn check_solution_shapes(qp: &OcpQp, sol: &QpSolution) -> Result<(), QpError> {
         dim("sol.lam_ug", s.ng, sol.lam_ug[k].len())?;
         dim("sol.sl", s.ng, sol.sl[k].len())?;
         dim("sol.su", s.ng, sol.su[k].len())?;
-    }
-    Ok(())
-}
-
-/// NaN or infinity in the matrices, vectors or x0; NaN (or the wrong infinity) in bounds;
-/// non-finite or negative-`l2` soft penalties.
-fn check_finite(qp: &OcpQp) -> Result<(), QpError> {
-    for (index, v) in qp.x0.iter().enumerate() {
-        if !v.is_finite() {
-            return Err(QpError::NonFinite { stage: 0, what: "x0", index });
-        }
-    }
-    for (k, s) in qp.stages.iter().enumerate() {
-        let fin = |what: &'static str, data: &[f64]| match data.iter().position(|v| !v.is_finite()) {
-            Some(index) => Err(QpError::NonFinite { stage: k, what, index }),
-            None => Ok(()),
-        };
-        fin("h", &s.h)?;
-        fin("g", &s.g)?;
-        fin("a", &s.a)?;
-        fin("b", &s.b)?;
-        fin("bvec", &s.bvec)?;
-        fin("c", &s.c)?;
-        fin("d", &s.d)?;
-        // A lower bound may be -inf, an upper bound +inf; NaN and the other infinity are errors.
-        let lower = |what: &'static str, data: &[f64]| match data.iter().position(|v| v.is_nan() || *v == f64::INFINITY) {
-            Some(index) => Err(QpError::NonFinite { stage: k, what, index }),
-            None => Ok(()),
-        };
-        let upper = |what: &'static str, data: &[f64]| match data.iter().position(|v| v.is_nan() || *v == f64::NEG_INFINITY) {
-            Some(index) => Err(QpError::NonFinite { stage: k, what, index }),
-            None => Ok(()),
-        };
-        lower("lbx", &s.lbx)?;
-        upper("ubx", &s.ubx)?;
-        lower("lbu", &s.lbu)?;
-        upper("ubu", &s.ubu)?;
-        lower("lg", &s.lg)?;
-        upper("ug", &s.ug)?;
-        for (index, p) in s.soft.iter().enumerate() {
-            if let Some(p) = p {
-                if !(p.l1.is_finite() && p.l2.is_finite()) {
-                    return Err(QpError::NonFinite { stage: k, what: "soft", index });
-                }
-                if p.l2 < 0.0 {
-                    return Err(QpError::NegativePenalty { stage: k, index });
-                }
-            }
-        }
     }
     Ok(())
 }

@@ -183,6 +183,11 @@ pub enum Regularization {
 }
 
 /// Settings of the interior-point QP solver.
+///
+/// The regularisation fields belong to the QP only when it is used on its own; inside the
+/// SQP the regularisation is chosen by the SQP ([`crate::sqp::SqpSettings::regularization`])
+/// and the SQP's QP settings are a [`QpIterationSettings`], which has no such fields: each
+/// setting has one source.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct QpSettings {
     /// Maximum number of interior-point iterations.
@@ -225,6 +230,130 @@ impl Default for QpSettings {
     }
 }
 
+impl QpSettings {
+    /// Checks that every setting is in range.
+    pub fn validate(&self) -> Result<(), QpError> {
+        self.iteration().validate()?;
+        if !(self.reg_eps.is_finite() && self.reg_eps >= 0.0) {
+            return Err(QpError::InvalidSettings("reg_eps must be non-negative and finite"));
+        }
+        if self.regularization != Regularization::None && self.reg_eps == 0.0 {
+            return Err(QpError::InvalidSettings("reg_eps must be positive when a regularisation is selected"));
+        }
+        Ok(())
+    }
+
+    /// The iteration part (everything but the regularisation).
+    pub fn iteration(&self) -> QpIterationSettings {
+        QpIterationSettings {
+            max_iter: self.max_iter,
+            tol_stat: self.tol_stat,
+            tol_eq: self.tol_eq,
+            tol_ineq: self.tol_ineq,
+            tol_comp: self.tol_comp,
+            warm_start: self.warm_start,
+            polish: self.polish,
+        }
+    }
+
+    /// Settings from an iteration part and a regularisation.
+    pub fn with_regularization(it: QpIterationSettings, regularization: Regularization, reg_eps: f64) -> Self {
+        QpSettings {
+            max_iter: it.max_iter,
+            tol_stat: it.tol_stat,
+            tol_eq: it.tol_eq,
+            tol_ineq: it.tol_ineq,
+            tol_comp: it.tol_comp,
+            regularization,
+            reg_eps,
+            warm_start: it.warm_start,
+            polish: it.polish,
+        }
+    }
+}
+
+/// The interior-point iteration settings without the Hessian regularisation: what the SQP
+/// lets its user set for its QPs (the SQP itself picks the regularisation).
+/// Fields as in [`QpSettings`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QpIterationSettings {
+    /// Maximum number of interior-point iterations.
+    pub max_iter: usize,
+    /// Tolerance on the stationarity residual (inf-norm).
+    pub tol_stat: f64,
+    /// Tolerance on the equality (dynamics) residual (inf-norm).
+    pub tol_eq: f64,
+    /// Tolerance on the inequality residual (inf-norm).
+    pub tol_ineq: f64,
+    /// Tolerance on the complementarity measure (mean of s_i * lam_i).
+    pub tol_comp: f64,
+    /// Start from the primal-dual point given (see [`QpSettings::warm_start`]).
+    pub warm_start: bool,
+    /// End-game after convergence (see [`QpSettings::polish`]).
+    pub polish: bool,
+}
+
+impl Default for QpIterationSettings {
+    fn default() -> Self {
+        QpSettings::default().iteration()
+    }
+}
+
+impl QpIterationSettings {
+    /// Checks that every setting is in range.
+    pub fn validate(&self) -> Result<(), QpError> {
+        if self.max_iter == 0 {
+            return Err(QpError::InvalidSettings("max_iter must be at least 1"));
+        }
+        let tols = [self.tol_stat, self.tol_eq, self.tol_ineq, self.tol_comp];
+        if tols.iter().any(|t| !(t.is_finite() && *t > 0.0)) {
+            return Err(QpError::InvalidSettings("tolerances must be positive and finite"));
+        }
+        Ok(())
+    }
+}
+
+/// A hard failure of the QP solver (bad input); non-convergence is a [`QpStatus`] instead.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum QpError {
+    /// A vector or matrix has the wrong length.
+    #[error("QP stage {stage}: `{what}` has length {got}, expected {expected}")]
+    Dimension {
+        /// Stage index (0..=N); for the horizon itself, the number of stages expected.
+        stage: usize,
+        /// Field name, e.g. `"h"` or `"sol.lam_ug"`.
+        what: &'static str,
+        /// Expected length.
+        expected: usize,
+        /// Length given.
+        got: usize,
+    },
+    /// A data entry is NaN or an infinity where none is allowed.
+    #[error("QP stage {stage}: `{what}[{index}]` is not finite")]
+    NonFinite {
+        /// Stage index.
+        stage: usize,
+        /// Field name.
+        what: &'static str,
+        /// Index into the (column-major) field.
+        index: usize,
+    },
+    /// A soft row has a negative quadratic penalty `l2`, which makes the QP non-convex.
+    #[error("QP stage {stage}: soft row {index} has a negative quadratic penalty l2")]
+    NegativePenalty {
+        /// Stage index.
+        stage: usize,
+        /// General row index.
+        index: usize,
+    },
+    /// A setting is out of range.
+    #[error("invalid QP settings: {0}")]
+    InvalidSettings(&'static str),
+    /// The memory block given to [`QpSolverIn::new_in`] is too small.
+    #[error(transparent)]
+    Memory(#[from] crate::mem::MemoryError),
+}
+
 /// Outcome of a QP solve (an outcome, not an error).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum QpStatus {
@@ -258,23 +387,10 @@ pub struct QpReport {
     pub res_comp: f64,
 }
 
-// The solver itself (helper-owned files, declared here so the API is fixed):
-//
-//   pub struct QpSolver { .. }           // owns its workspace, sized once in `new`
-//   impl QpSolver {
-//       /// Sizes the workspace from the shape of `qp` (nx, nu, ng per stage, N); validates settings.
-//       pub fn new(qp: &OcpQp, settings: QpSettings) -> Result<Self, QpError>;
-//       /// Solves `qp`; reads the warm start from `sol` when `settings.warm_start`; writes the
-//       /// primal-dual solution into `sol` (shaped by `QpSolution::for_qp`). Allocates nothing.
-//       pub fn solve(&mut self, qp: &OcpQp, sol: &mut QpSolution) -> Result<QpReport, QpError>;
-//       pub fn settings(&self) -> &QpSettings;
-//       pub fn set_settings(&mut self, s: QpSettings) -> Result<(), QpError>;
-//   }
-//   pub enum QpError { Dimension { stage, what, expected, got }, NonFinite { stage, what, index },
-//                      InvalidSettings(&'static str) }   // thiserror, no_std-compatible
-
+mod data;
 mod ipm;
 mod regularize;
 mod riccati;
 
-pub use ipm::{QpError, QpSolver};
+pub use ipm::{QpDims, QpSolver, QpSolverIn};
+pub(crate) use data::StageData;

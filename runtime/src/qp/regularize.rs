@@ -1,21 +1,21 @@
 //! Hessian regularisation of one stage block (acados' `mirror`, `project`, Levenberg).
 //!
-//! Works on the solver's copy of the block, never on the caller's data.
+//! Writes the convexified block into the solver's own matrix, never into the QP data.
 
 use super::Regularization;
 use crate::linalg as la;
 
 /// Scratch for one block of size up to `n`.
-#[derive(Debug, Clone)]
-pub(crate) struct RegWork {
-    a: alloc::vec::Vec<f64>,
-    vecs: alloc::vec::Vec<f64>,
-    vals: alloc::vec::Vec<f64>,
+#[derive(Debug)]
+pub(crate) struct RegWork<'a> {
+    a: &'a mut [f64],
+    vecs: &'a mut [f64],
+    vals: &'a mut [f64],
 }
 
-impl RegWork {
-    pub(crate) fn new(n: usize) -> Self {
-        RegWork { a: alloc::vec![0.0; n * n], vecs: alloc::vec![0.0; n * n], vals: alloc::vec![0.0; n] }
+impl<'a> RegWork<'a> {
+    pub(crate) fn new(arena: &mut crate::mem::Arena<'a>, n: usize) -> Self {
+        RegWork { a: arena.zeros(n * n), vecs: arena.zeros(n * n), vals: arena.zeros(n) }
     }
 }
 
@@ -23,19 +23,22 @@ impl RegWork {
 /// plenty below n = 30.
 const MAX_SWEEPS: usize = 30;
 
-/// Makes the symmetric `n x n` block `h` positive definite according to `reg`.
+/// Writes into `out` the symmetric `n x n` block `h` made positive definite according to
+/// `reg`; returns `false` (and leaves `out` unspecified) when the block is used unchanged.
 ///
 /// For `Mirror` and `Project`, a Cholesky test of `h - eps I` first checks whether every
-/// eigenvalue is already above `eps`; then the block is left bit-for-bit unchanged and the
+/// eigenvalue is already above `eps`; then the block is used bit-for-bit unchanged and the
 /// eigen-decomposition is skipped (the common case for a convex QP).
-pub(crate) fn regularize(reg: Regularization, eps: f64, n: usize, h: &mut [f64], w: &mut RegWork) {
+pub(crate) fn regularize(reg: Regularization, eps: f64, n: usize, h: &[f64], out: &mut [f64], w: &mut RegWork<'_>) -> bool {
     match reg {
         // Reduced: the Riccati recursion regularises the reduced Hessian where needed
-        Regularization::None | Regularization::Reduced => {}
+        Regularization::None | Regularization::Reduced => false,
         Regularization::Levenberg => {
+            out[..n * n].copy_from_slice(&h[..n * n]);
             for i in 0..n {
-                h[i + i * n] += eps;
+                out[i + i * n] += eps;
             }
+            true
         }
         Regularization::Mirror | Regularization::Project => {
             let a = &mut w.a[..n * n];
@@ -44,7 +47,7 @@ pub(crate) fn regularize(reg: Regularization, eps: f64, n: usize, h: &mut [f64],
                 a[i + i * n] -= eps;
             }
             if la::cholesky(n, a).is_ok() {
-                return;
+                return false;
             }
             a.copy_from_slice(&h[..n * n]);
             la::sym_eigen_jacobi(n, a, &mut w.vals[..n], &mut w.vecs[..n * n], MAX_SWEEPS);
@@ -56,7 +59,8 @@ pub(crate) fn regularize(reg: Regularization, eps: f64, n: usize, h: &mut [f64],
                     };
                 }
             }
-            la::sym_from_eigen(n, &w.vals[..n], &w.vecs[..n * n], h);
+            la::sym_from_eigen(n, &w.vals[..n], &w.vecs[..n * n], out);
+            true
         }
     }
 }

@@ -4,15 +4,82 @@
 //!  min sum_k 0.5 dz_k^T Hc_k dz_k + gc_k^T dz_k   s.t.  dx_{k+1} = [A_k B_k] dz_k + rb_k,  dx_0 = 0
 //! ```
 //!
-//! (`Hc`, `gc` hold the barrier terms condensed in, see `ipm.rs`). With the cost-to-go
+//! (`Hc`, `gc` hold the barrier terms condensed in by the interior-point method). With the cost-to-go
 //! `0.5 x^T P_k x + p_k^T x`, stage k's block `Hc_k + [A B]^T P_{k+1} [A B]` is split
 //! `[Qb Sb^T; Sb Rb]`; `Rb = Lr Lr^T`, `Y = Lr^{-1} Sb` and `P_k = Qb - Y^T Y`.
 //! The matrix pass (`factor`) is done once per interior-point iteration; the vector pass
 //! (`solve`) twice (Mehrotra predictor and corrector share the factorisation).
 //! Cost O(N (nx + nu)^3).
 
-use super::ipm::StageWork;
 use crate::linalg as la;
+use crate::mem::Arena;
+
+/// The Riccati recursion's own memory for one stage: the condensed system it is given
+/// (`hc`, `gc`, `rb`), its factorisation and its vector-pass scratch.
+#[derive(Debug)]
+pub(crate) struct LqStage<'a> {
+    pub(crate) nx: usize,
+    pub(crate) nu: usize,
+    pub(crate) nz: usize,
+    /// Condensed Hessian (input; the matrix pass adds the cost-to-go), nz x nz.
+    pub(crate) hc: &'a mut [f64],
+    /// Condensed gradient (input), nz.
+    pub(crate) gc: &'a mut [f64],
+    /// Dynamics residual (input), nx (empty at N).
+    pub(crate) rb: &'a mut [f64],
+    /// Shift added to the input block of the Hessian by the reduced-Hessian regularisation
+    /// during the current QP solve (0 when none was needed); the interior-point method adds it
+    /// wherever it uses the Hessian, so the QP it solves is the convexified one.
+    pub(crate) u_shift: f64,
+    gbar: &'a mut [f64],
+    lr: &'a mut [f64],
+    ym: &'a mut [f64],
+    pm: &'a mut [f64],
+    /// Cholesky factor of `pm` when it is positive definite (`lp_ok`).
+    lp: &'a mut [f64],
+    lp_ok: bool,
+    pv: &'a mut [f64],
+    yv: &'a mut [f64],
+    pab: &'a mut [f64],
+    tmp: &'a mut [f64],
+    tmpu: &'a mut [f64],
+}
+
+impl<'a> LqStage<'a> {
+    pub(crate) fn new(a: &mut Arena<'a>, nx: usize, nu: usize, terminal: bool) -> Self {
+        let nz = nx + nu;
+        let nxd = if terminal { 0 } else { nx };
+        LqStage {
+            nx,
+            nu,
+            nz,
+            hc: a.zeros(nz * nz),
+            gc: a.zeros(nz),
+            rb: a.zeros(nxd),
+            u_shift: 0.0,
+            gbar: a.zeros(nz),
+            lr: a.zeros(nu * nu),
+            ym: a.zeros(nu * nx),
+            pm: a.zeros(nx * nx),
+            lp: a.zeros(nx * nx),
+            lp_ok: false,
+            pv: a.zeros(nx),
+            yv: a.zeros(nu),
+            pab: a.zeros(nx * nz),
+            tmp: a.zeros(nx),
+            tmpu: a.zeros(nu),
+        }
+    }
+}
+
+/// How the recursion reaches a stage of its caller: the dynamics `[A B]`, its own memory and
+/// where the step `(dz, dpi)` goes. The interior-point method implements it for its stages.
+pub(crate) trait LqAccess<'a> {
+    /// The Riccati memory of the stage.
+    fn lq(&self) -> &LqStage<'a>;
+    /// `([A B], Riccati memory, dz, dpi)`.
+    fn parts(&mut self) -> (&[f64], &mut LqStage<'a>, &mut [f64], &mut [f64]);
+}
 
 /// Relative diagonal shift tried once when a stage's input block fails to factorise.
 const FACTOR_SHIFT: f64 = 1e-12;
@@ -36,30 +103,31 @@ const SHIFT_GROWTH: f64 = 4.0;
 /// correction). The shift is added to the stage's input block of the Hessian for the rest of
 /// the QP solve: the QP solved is then the convexified one, so the interior-point iteration
 /// converges as on a convex QP. Returns whether any stage was shifted.
-pub(crate) fn factor(st: &mut [StageWork], reduced: Option<f64>) -> Result<bool, usize> {
+pub(crate) fn factor<'a, S: LqAccess<'a>>(st: &mut [S], reduced: Option<f64>) -> Result<bool, usize> {
     let n = st.len() - 1;
     let mut shifted = false;
     {
-        let s = &mut st[n];
+        let (_, s, _, _) = st[n].parts();
         let nx = s.nx;
         s.pm[..nx * nx].copy_from_slice(&s.hc[..nx * nx]);
         factor_p(s, reduced.is_some());
     }
     for k in (0..n).rev() {
         let (cur, next) = st.split_at_mut(k + 1);
-        let s = &mut cur[k];
-        let p_next = &next[0].pm;
+        let (ab, s, _, _) = cur[k].parts();
+        let next = next[0].lq();
+        let p_next = &next.pm;
         let (nx, nu, nz) = (s.nx, s.nu, s.nz);
-        if next[0].lp_ok {
+        if next.lp_ok {
             // Square-root form: with P = Lp Lp^T, M = Lp^T [A B] and Hc += M^T M, a Gram
             // matrix, so the added curvature stays PSD in floating point even when the barrier
             // weights make P huge (the explicit product loses definiteness there).
-            la::gemm_tn(nx, nz, nx, 1.0, &next[0].lp, &s.ab, 0.0, &mut s.pab);
-            la::gemm_tn(nz, nz, nx, 1.0, &s.pab, &s.pab, 1.0, &mut s.hc);
+            la::gemm_tn(nx, nz, nx, 1.0, next.lp, ab, 0.0, s.pab);
+            la::gemm_tn(nz, nz, nx, 1.0, s.pab, s.pab, 1.0, s.hc);
         } else {
             // P is only semidefinite: pab = P [A B];  Hc += [A B]^T pab.
-            la::gemm_nn(nx, nz, nx, 1.0, p_next, &s.ab, 0.0, &mut s.pab);
-            la::gemm_tn(nz, nz, nx, 1.0, &s.ab, &s.pab, 1.0, &mut s.hc);
+            la::gemm_nn(nx, nz, nx, 1.0, p_next, ab, 0.0, s.pab);
+            la::gemm_tn(nz, nz, nx, 1.0, ab, s.pab, 1.0, s.hc);
         }
         for j in 0..nu {
             for i in 0..nu {
@@ -70,7 +138,7 @@ pub(crate) fn factor(st: &mut [StageWork], reduced: Option<f64>) -> Result<bool,
             if factor_shifted(s, eps).map_err(|_| k)? {
                 shifted = true;
             }
-        } else if la::cholesky(nu, &mut s.lr).is_err() {
+        } else if la::cholesky(nu, s.lr).is_err() {
             // Rounding in huge barrier weights can cost definiteness of a block that is PD in
             // exact arithmetic: retry once with a tiny relative shift (iterative refinement
             // in the IPM removes the perturbation from the step).
@@ -84,22 +152,22 @@ pub(crate) fn factor(st: &mut [StageWork], reduced: Option<f64>) -> Result<bool,
                 }
                 s.lr[j + j * nu] += FACTOR_SHIFT * dmax;
             }
-            la::cholesky(nu, &mut s.lr).map_err(|_| k)?;
+            la::cholesky(nu, s.lr).map_err(|_| k)?;
         }
         for j in 0..nx {
             for i in 0..nu {
                 s.ym[i + j * nu] = s.hc[(nx + i) + j * nz];
             }
         }
-        la::trsm_lln(nu, nx, &s.lr, &mut s.ym);
+        la::trsm_lln(nu, nx, s.lr, s.ym);
         if k > 0 {
             for j in 0..nx {
                 for i in 0..nx {
                     s.pm[i + j * nx] = s.hc[i + j * nz];
                 }
             }
-            la::gemm_tn(nx, nx, nu, -1.0, &s.ym, &s.ym, 1.0, &mut s.pm);
-            la::symmetrize(nx, &mut s.pm);
+            la::gemm_tn(nx, nx, nu, -1.0, s.ym, s.ym, 1.0, s.pm);
+            la::symmetrize(nx, s.pm);
             factor_p(s, reduced.is_some());
         }
     }
@@ -109,12 +177,12 @@ pub(crate) fn factor(st: &mut [StageWork], reduced: Option<f64>) -> Result<bool,
 /// Cholesky of the input block copied into `lr`, shifted by the smallest `eps 4^j` that makes
 /// it positive definite with pivots `d_i >= eps`; `Ok(true)` if a shift was needed, `Err` if
 /// none of them works (non-finite data).
-fn factor_shifted(s: &mut StageWork, eps: f64) -> Result<bool, ()> {
+fn factor_shifted(s: &mut LqStage<'_>, eps: f64) -> Result<bool, ()> {
     let (nx, nu, nz) = (s.nx, s.nu, s.nz);
     // pivots of the factor are sqrt(d_i)
     let pivot_floor = libm::sqrt(eps);
     let good = |lr: &[f64]| (0..nu).all(|i| lr[i + i * nu] >= pivot_floor);
-    if la::cholesky(nu, &mut s.lr).is_ok() && good(&s.lr) {
+    if la::cholesky(nu, s.lr).is_ok() && good(s.lr) {
         return Ok(false);
     }
     let mut shift = eps;
@@ -125,13 +193,13 @@ fn factor_shifted(s: &mut StageWork, eps: f64) -> Result<bool, ()> {
             }
             s.lr[j + j * nu] += shift;
         }
-        if la::cholesky(nu, &mut s.lr).is_ok() && good(&s.lr) {
+        if la::cholesky(nu, s.lr).is_ok() && good(s.lr) {
             // the shift becomes part of this QP's Hessian (for the rest of the solve), so the
             // QP solved is convex and residuals, refinement and factorisation agree
             for i in 0..nu {
-                s.h[(nx + i) + (nx + i) * nz] += shift;
                 s.hc[(nx + i) + (nx + i) * nz] += shift;
             }
+            s.u_shift += shift;
             return Ok(true);
         }
         shift *= SHIFT_GROWTH;
@@ -143,59 +211,58 @@ fn factor_shifted(s: &mut StageWork, eps: f64) -> Result<bool, ()> {
 /// dropped); `lp_ok = false` when `P` has non-finite entries or, if `P` may be indefinite
 /// (`indefinite_ok`), when any pivot was dropped: the square-root form would then silently
 /// replace `P` by a semidefinite part of it.
-fn factor_p(s: &mut StageWork, indefinite_ok: bool) {
+fn factor_p(s: &mut LqStage<'_>, indefinite_ok: bool) {
     let nx = s.nx;
     s.lp.copy_from_slice(&s.pm[..nx * nx]);
-    let dropped = la::cholesky_psd(nx, &mut s.lp, PSD_PIVOT_TOL);
+    let dropped = la::cholesky_psd(nx, s.lp, PSD_PIVOT_TOL);
     s.lp_ok = s.lp.iter().all(|v| v.is_finite()) && !(indefinite_ok && dropped > 0);
 }
 
 /// Vector pass and forward substitution: from `gc` and `rb` writes `dz` and `dpi`.
-pub(crate) fn solve(st: &mut [StageWork]) {
+pub(crate) fn solve<'a, S: LqAccess<'a>>(st: &mut [S]) {
     let n = st.len() - 1;
     {
-        let s = &mut st[n];
+        let (_, s, _, _) = st[n].parts();
         let nx = s.nx;
         s.pv[..nx].copy_from_slice(&s.gc[..nx]);
     }
     for k in (0..n).rev() {
         let (cur, next) = st.split_at_mut(k + 1);
-        let s = &mut cur[k];
-        let nxt = &next[0];
+        let (ab, s, _, _) = cur[k].parts();
+        let nxt = next[0].lq();
         let (nx, nu, nz) = (s.nx, s.nu, s.nz);
         // tmp = P_{k+1} rb_k + p_{k+1};  gbar = gc + [A B]^T tmp.
         s.tmp[..nx].copy_from_slice(&nxt.pv[..nx]);
-        la::gemv_n(nx, nx, 1.0, &nxt.pm, &s.rb, 1.0, &mut s.tmp);
+        la::gemv_n(nx, nx, 1.0, nxt.pm, s.rb, 1.0, s.tmp);
         s.gbar[..nz].copy_from_slice(&s.gc[..nz]);
-        la::gemv_t(nx, nz, 1.0, &s.ab, &s.tmp, 1.0, &mut s.gbar);
+        la::gemv_t(nx, nz, 1.0, ab, s.tmp, 1.0, s.gbar);
         s.yv[..nu].copy_from_slice(&s.gbar[nx..nz]);
-        la::trsv_ln(nu, &s.lr, &mut s.yv);
+        la::trsv_ln(nu, s.lr, s.yv);
         if k > 0 {
             s.pv[..nx].copy_from_slice(&s.gbar[..nx]);
-            la::gemv_t(nu, nx, -1.0, &s.ym, &s.yv, 1.0, &mut s.pv);
+            la::gemv_t(nu, nx, -1.0, s.ym, s.yv, 1.0, s.pv);
         }
     }
     // Forward: dx_0 = 0 (x_0 is fixed); du = -Lr^{-T} (Y dx + y); dx+ = [A B] dz + rb.
     {
-        let s = &mut st[0];
-        let nx = s.nx;
-        s.dz[..nx].iter_mut().for_each(|v| *v = 0.0);
+        let (_, s, dz, _) = st[0].parts();
+        dz[..s.nx].iter_mut().for_each(|v| *v = 0.0);
     }
     for k in 0..n {
         let (cur, next) = st.split_at_mut(k + 1);
-        let s = &mut cur[k];
-        let nxt = &mut next[0];
+        let (ab, s, dz, dpi) = cur[k].parts();
+        let (_, nxt, dz_next, _) = next[0].parts();
         let (nx, nu, nz) = (s.nx, s.nu, s.nz);
         s.tmpu[..nu].copy_from_slice(&s.yv[..nu]);
-        la::gemv_n(nu, nx, 1.0, &s.ym, &s.dz[..nx], 1.0, &mut s.tmpu);
-        la::trsv_lt(nu, &s.lr, &mut s.tmpu);
+        la::gemv_n(nu, nx, 1.0, s.ym, &dz[..nx], 1.0, s.tmpu);
+        la::trsv_lt(nu, s.lr, s.tmpu);
         for i in 0..nu {
-            s.dz[nx + i] = -s.tmpu[i];
+            dz[nx + i] = -s.tmpu[i];
         }
-        nxt.dz[..nx].copy_from_slice(&s.rb[..nx]);
-        la::gemv_n(nx, nz, 1.0, &s.ab, &s.dz, 1.0, &mut nxt.dz[..nx]);
+        dz_next[..nx].copy_from_slice(&s.rb[..nx]);
+        la::gemv_n(nx, nz, 1.0, ab, dz, 1.0, &mut dz_next[..nx]);
         // dpi_k = P_{k+1} dx_{k+1} + p_{k+1}  (stationarity in x_{k+1}).
-        s.dpi[..nx].copy_from_slice(&nxt.pv[..nx]);
-        la::gemv_n(nx, nx, 1.0, &nxt.pm, &nxt.dz[..nx], 1.0, &mut s.dpi);
+        dpi[..nx].copy_from_slice(&nxt.pv[..nx]);
+        la::gemv_n(nx, nx, 1.0, nxt.pm, &dz_next[..nx], 1.0, dpi);
     }
 }
