@@ -216,8 +216,8 @@ impl QpSnapshot {
     }
     /// The snapshot of the last QP of `solver` (e.g. after a `QpFailure`), with the settings
     /// of its last attempt (the fallback regularisation if the first attempt failed).
-    pub fn of_solver<K: OcpKernels>(solver: &SqpSolver<K>) -> Self {
-        Self::new(solver.qp(), &solver.last_qp_settings())
+    pub fn of_solver<K: OcpKernels>(solver: &crate::sqp::SqpSolverIn<'_, K>) -> Self {
+        Self::new(&solver.qp(), &solver.last_qp_settings())
     }
     /// Rebuilds the QP.
     pub fn to_qp(&self) -> OcpQp {

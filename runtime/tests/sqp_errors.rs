@@ -136,7 +136,7 @@ fn failing_solve_snapshots_round_trip_and_resolve_offline() {
     let qp_json = QpSnapshot::of_solver(&s).to_json().unwrap();
     assert!(qp_json.contains("\"inf\"") && qp_json.contains("\"-inf\""), "infinite bounds survive JSON");
     let qp_back = QpSnapshot::from_json(&qp_json).unwrap();
-    assert_eq!(&qp_back.to_qp(), s.qp());
+    assert_eq!(qp_back.to_qp(), s.qp());
     assert_eq!(qp_back.settings, s.last_qp_settings());
     if s.report().qp_fallbacks == 0 {
         // a single attempt from the same (zero) start replays exactly; a fallback attempt

@@ -236,6 +236,32 @@ impl<'a> LqAccess<'a> for StageWork<'a> {
 }
 
 impl<'a> StageWork<'a> {
+    /// Solution accessors (the iterate), in the layout of [`QpSolution`].
+    pub(crate) fn x(&self) -> &[f64] {
+        &self.it.z[..self.nx]
+    }
+    pub(crate) fn u(&self) -> &[f64] {
+        &self.it.z[self.nx..self.nz]
+    }
+    pub(crate) fn lam_lbx(&self) -> &[f64] {
+        &self.it.lam_l[..self.nx]
+    }
+    pub(crate) fn lam_ubx(&self) -> &[f64] {
+        &self.it.lam_u[..self.nx]
+    }
+    pub(crate) fn lam_lbu(&self) -> &[f64] {
+        &self.it.lam_l[self.nx..self.nz]
+    }
+    pub(crate) fn lam_ubu(&self) -> &[f64] {
+        &self.it.lam_u[self.nx..self.nz]
+    }
+    pub(crate) fn lam_lg(&self) -> &[f64] {
+        &self.it.lam_l[self.nz..]
+    }
+    pub(crate) fn lam_ug(&self) -> &[f64] {
+        &self.it.lam_u[self.nz..]
+    }
+
     fn new(a: &mut Arena<'a>, nx: usize, nu: usize, ng: usize, terminal: bool) -> Self {
         let nz = nx + nu;
         let m = nz + ng;
@@ -1296,6 +1322,28 @@ impl<'a> QpSolverIn<'a> {
             }
         }
         f
+    }
+
+    /// A copy of the iterate (the solution after a solve) as an owned solution.
+    #[cfg(feature = "alloc")]
+    pub fn solution(&self) -> QpSolution {
+        let mut sol = QpSolution {
+            x: self.st.iter().map(|w| w.x().to_vec()).collect(),
+            u: self.st[..self.st.len() - 1].iter().map(|w| w.u().to_vec()).collect(),
+            pi: self.st[..self.st.len() - 1].iter().map(|w| w.it.pi.to_vec()).collect(),
+            ..QpSolution::default()
+        };
+        for w in self.st.iter() {
+            sol.lam_lbx.push(w.lam_lbx().to_vec());
+            sol.lam_ubx.push(w.lam_ubx().to_vec());
+            sol.lam_lbu.push(w.lam_lbu().to_vec());
+            sol.lam_ubu.push(w.lam_ubu().to_vec());
+            sol.lam_lg.push(w.lam_lg().to_vec());
+            sol.lam_ug.push(w.lam_ug().to_vec());
+            sol.sl.push(w.it.s_l.to_vec());
+            sol.su.push(w.it.s_u.to_vec());
+        }
+        sol
     }
 
     /// Copies the iterate out into an owned solution.

@@ -393,4 +393,3 @@ mod regularize;
 mod riccati;
 
 pub use ipm::{QpDims, QpSolver, QpSolverIn};
-pub(crate) use data::StageData;

@@ -83,6 +83,9 @@ pub enum SqpError {
     /// The requested feature is not available for this model or build.
     #[error("unsupported: {0}")]
     Unsupported(&'static str),
+    /// The memory block given to `new_in` is too small.
+    #[error(transparent)]
+    Memory(crate::mem::MemoryError),
     /// `feedback` was called without a preceding `prepare`.
     #[error("feedback called without a prepared QP (call prepare first)")]
     NotPrepared,

@@ -60,7 +60,7 @@ macro_rules! kernel_call {
 /// Evaluates values and first derivatives at the iterate and fills the QP except the
 /// Hessians: g, A, B, b = F(x_k, u_k) - x_{k+1}, C, D, shifted bounds, x0 step.
 /// Also stores h, cost, soft penalty and l1 violation of the iterate.
-pub(crate) fn linearize<K: OcpKernels>(kern: &mut K, prob: &OcpProblem, ws: &mut SqpWorkspace) -> Result<(), SqpError> {
+pub(crate) fn linearize<K: OcpKernels>(kern: &mut K, prob: &OcpProblem, ws: &mut SqpWorkspace<'_>) -> Result<(), SqpError> {
     let lay = ws.lay;
     let (nx, nu, n) = (lay.nx, lay.nu, lay.n);
     let mut cost = 0.0;
@@ -68,37 +68,39 @@ pub(crate) fn linearize<K: OcpKernels>(kern: &mut K, prob: &OcpProblem, ws: &mut
     let mut viol = 0.0;
     for i in 0..nx {
         let d = prob.x0[i] - ws.x[i];
-        ws.qp.x0[i] = d;
+        ws.qp_solver.x0[i] = d;
         viol += d.abs();
     }
     for k in 0..=n {
-        let st = &mut ws.qp.stages[k];
+        let st = &mut ws.qp_solver.st[k].qp;
         let xk = &ws.x[lay.x(k)];
         let pk = &prob.params[lay.p(k)];
         let hr = lay.h(k);
         if k < n {
             let uk = &ws.u[lay.u(k)];
-            kernel_call!(kern.dynamics(xk, uk, pk, &mut ws.xnext, Some((&mut st.a, &mut st.b))), "dynamics", k);
-            check_finite("dynamics", k, &ws.xnext)?;
-            check_finite("dynamics Jacobian A", k, &st.a)?;
-            check_finite("dynamics Jacobian B", k, &st.b)?;
+            let (a, b) = st.a_b_mut();
+            kernel_call!(kern.dynamics(xk, uk, pk, ws.xnext, Some((a, b))), "dynamics", k);
+            check_finite("dynamics", k, ws.xnext)?;
+            check_finite("dynamics Jacobian A", k, st.a())?;
+            check_finite("dynamics Jacobian B", k, st.b())?;
             let x1 = &ws.x[lay.x(k + 1)];
             for i in 0..nx {
                 let d = ws.xnext[i] - x1[i];
                 st.bvec[i] = d;
                 viol += d.abs();
             }
-            let l = kernel_call!(kern.stage_cost(xk, uk, pk, Some(&mut st.g)), "stage_cost", k);
+            let l = kernel_call!(kern.stage_cost(xk, uk, pk, Some(&mut *st.g)), "stage_cost", k);
             if !l.is_finite() {
                 return Err(SqpError::NonFinite { what: "stage cost", stage: k, index: 0 });
             }
-            check_finite("stage cost gradient", k, &st.g)?;
+            check_finite("stage cost gradient", k, st.g)?;
             cost += l;
             if lay.nh > 0 {
-                kernel_call!(kern.stage_constraints(xk, uk, pk, &mut ws.h[hr.clone()], Some((&mut st.c, &mut st.d))), "stage_constraints", k);
+                let (c, d) = st.c_d_mut();
+                kernel_call!(kern.stage_constraints(xk, uk, pk, &mut ws.h[hr.clone()], Some((c, d))), "stage_constraints", k);
                 check_finite("stage constraints", k, &ws.h[hr.clone()])?;
-                check_finite("stage constraint Jacobian C", k, &st.c)?;
-                check_finite("stage constraint Jacobian D", k, &st.d)?;
+                check_finite("stage constraint Jacobian C", k, st.c())?;
+                check_finite("stage constraint Jacobian D", k, st.d())?;
             }
             let (lbu, ubu) = prob.input_bounds(k);
             for i in 0..nu {
@@ -107,16 +109,16 @@ pub(crate) fn linearize<K: OcpKernels>(kern: &mut K, prob: &OcpProblem, ws: &mut
             }
             viol += box_violation(uk, lbu, ubu).0;
         } else {
-            let l = kernel_call!(kern.terminal_cost(xk, pk, Some(&mut st.g)), "terminal_cost", k);
+            let l = kernel_call!(kern.terminal_cost(xk, pk, Some(&mut *st.g)), "terminal_cost", k);
             if !l.is_finite() {
                 return Err(SqpError::NonFinite { what: "terminal cost", stage: k, index: 0 });
             }
-            check_finite("terminal cost gradient", k, &st.g)?;
+            check_finite("terminal cost gradient", k, st.g)?;
             cost += l;
             if lay.nh_e > 0 {
-                kernel_call!(kern.terminal_constraints(xk, pk, &mut ws.h[hr.clone()], Some(&mut st.c)), "terminal_constraints", k);
+                kernel_call!(kern.terminal_constraints(xk, pk, &mut ws.h[hr.clone()], Some(&mut *st.cd)), "terminal_constraints", k);
                 check_finite("terminal constraints", k, &ws.h[hr.clone()])?;
-                check_finite("terminal constraint Jacobian", k, &st.c)?;
+                check_finite("terminal constraint Jacobian", k, st.c())?;
             }
         }
         if k > 0 {
@@ -146,7 +148,7 @@ pub(crate) fn linearize<K: OcpKernels>(kern: &mut K, prob: &OcpProblem, ws: &mut
 }
 
 /// Stage Hessians of the Lagrangian with sigma = 1, pi_k and mu = lam_uh - lam_lh.
-pub(crate) fn hessians<K: OcpKernels>(kern: &mut K, mode: HessianMode, prob: &OcpProblem, ws: &mut SqpWorkspace) -> Result<(), SqpError> {
+pub(crate) fn hessians<K: OcpKernels>(kern: &mut K, mode: HessianMode, prob: &OcpProblem, ws: &mut SqpWorkspace<'_>) -> Result<(), SqpError> {
     let lay = ws.lay;
     for k in 0..=lay.n {
         let hr = lay.h(k);
@@ -154,17 +156,17 @@ pub(crate) fn hessians<K: OcpKernels>(kern: &mut K, mode: HessianMode, prob: &Oc
         for (i, j) in hr.enumerate() {
             mu[i] = ws.mult.lam_uh[j] - ws.mult.lam_lh[j];
         }
-        let st = &mut ws.qp.stages[k];
+        let st = &mut ws.qp_solver.st[k].qp;
         let xk = &ws.x[lay.x(k)];
         let pk = &prob.params[lay.p(k)];
         if k < lay.n {
             let uk = &ws.u[lay.u(k)];
             let pi = &ws.mult.pi[lay.x(k)];
-            kernel_call!(kern.stage_hessian(mode, xk, uk, pk, 1.0, pi, mu, &mut st.h), "stage_hessian", k);
-            check_finite("stage Hessian", k, &st.h)?;
+            kernel_call!(kern.stage_hessian(mode, xk, uk, pk, 1.0, pi, mu, st.h), "stage_hessian", k);
+            check_finite("stage Hessian", k, st.h)?;
         } else {
-            kernel_call!(kern.terminal_hessian(mode, xk, pk, 1.0, mu, &mut st.h), "terminal_hessian", k);
-            check_finite("terminal Hessian", k, &st.h)?;
+            kernel_call!(kern.terminal_hessian(mode, xk, pk, 1.0, mu, st.h), "terminal_hessian", k);
+            check_finite("terminal Hessian", k, st.h)?;
         }
     }
     Ok(())
@@ -191,19 +193,19 @@ fn comp_term(lam: f64, gap: f64) -> f64 {
 
 /// KKT residuals at the linearised iterate with the current multipliers. Uses the QP data
 /// (g, A, B, C, D, b, shifted bounds) filled by [`linearize`].
-pub(crate) fn kkt(prob: &OcpProblem, ws: &mut SqpWorkspace) -> Residuals {
+pub(crate) fn kkt(prob: &OcpProblem, ws: &mut SqpWorkspace<'_>) -> Residuals {
     let lay = ws.lay;
     let (nx, nu, n) = (lay.nx, lay.nu, lay.n);
     let m = &ws.mult;
     let mut res = Residuals::default();
     for i in 0..nx {
-        res.eq = res.eq.max(ws.qp.x0[i].abs());
+        res.eq = res.eq.max(ws.qp_solver.x0[i].abs());
     }
     for k in 0..=n {
-        let st = &ws.qp.stages[k];
+        let st = &ws.qp_solver.st[k].qp;
         let nuk = if k < n { nu } else { 0 };
         let r = &mut ws.r[..nx + nuk];
-        r.copy_from_slice(&st.g);
+        r.copy_from_slice(st.g);
         let hr = lay.h(k);
         let ng = hr.len();
         let mu = &mut ws.mu[..ng];
@@ -231,15 +233,15 @@ pub(crate) fn kkt(prob: &OcpProblem, ws: &mut SqpWorkspace) -> Residuals {
             }
         }
         if ng > 0 {
-            add_mat_t_vec(&st.c, ng, mu, &mut r[..nx]);
+            add_mat_t_vec(st.c(), ng, mu, &mut r[..nx]);
             if nuk > 0 {
-                add_mat_t_vec(&st.d, ng, mu, &mut r[nx..]);
+                add_mat_t_vec(st.d(), ng, mu, &mut r[nx..]);
             }
         }
         if k < n {
             let pi = &m.pi[lay.x(k)];
-            add_mat_t_vec(&st.a, nx, pi, &mut r[..nx]);
-            add_mat_t_vec(&st.b, nx, pi, &mut r[nx..]);
+            add_mat_t_vec(st.a(), nx, pi, &mut r[..nx]);
+            add_mat_t_vec(st.b(), nx, pi, &mut r[nx..]);
             for i in 0..nx {
                 res.eq = res.eq.max(st.bvec[i].abs());
             }
@@ -272,7 +274,7 @@ pub(crate) fn kkt(prob: &OcpProblem, ws: &mut SqpWorkspace) -> Residuals {
 }
 
 /// The largest constraint violations at the linearised iterate, named by model names.
-pub(crate) fn worst_violations(info: &ModelInfo, prob: &OcpProblem, ws: &SqpWorkspace) -> [Option<Violation>; WORST_VIOLATIONS] {
+pub(crate) fn worst_violations(info: &ModelInfo, prob: &OcpProblem, ws: &SqpWorkspace<'_>) -> [Option<Violation>; WORST_VIOLATIONS] {
     let lay = ws.lay;
     let mut list = [None; WORST_VIOLATIONS];
     let mut push = |kind, name: &'static str, stage, index, amount: f64| {
@@ -282,10 +284,10 @@ pub(crate) fn worst_violations(info: &ModelInfo, prob: &OcpProblem, ws: &SqpWork
     };
     let state_name = |i: usize| info.state_names.get(i).copied().unwrap_or("?");
     for i in 0..lay.nx {
-        push(ConstraintKind::InitialState, state_name(i), 0, i, ws.qp.x0[i].abs());
+        push(ConstraintKind::InitialState, state_name(i), 0, i, ws.qp_solver.x0[i].abs());
     }
     for k in 0..=lay.n {
-        let st = &ws.qp.stages[k];
+        let st = &ws.qp_solver.st[k].qp;
         if k < lay.n {
             for i in 0..lay.nx {
                 push(ConstraintKind::Dynamics, state_name(i), k, i, st.bvec[i].abs());

@@ -49,33 +49,34 @@ pub(crate) enum LineSearch {
 }
 
 /// Takes the step `alpha` along the QP solution into the iterate and the multipliers.
-pub(crate) fn apply_step(ws: &mut SqpWorkspace, alpha: f64) {
+pub(crate) fn apply_step(ws: &mut SqpWorkspace<'_>, alpha: f64) {
     let lay = ws.lay;
     for k in 0..=lay.n {
         let xr = lay.x(k);
-        for (x, d) in ws.x[xr].iter_mut().zip(&ws.qp_sol.x[k]) {
+        for (x, d) in ws.x[xr].iter_mut().zip(ws.qp_solver.st[k].x()) {
             *x += alpha * d;
         }
         if k < lay.n {
-            for (u, d) in ws.u[lay.u(k)].iter_mut().zip(&ws.qp_sol.u[k]) {
+            for (u, d) in ws.u[lay.u(k)].iter_mut().zip(ws.qp_solver.st[k].u()) {
                 *u += alpha * d;
             }
         }
     }
-    ws.mult.blend_from_qp(&ws.qp_sol, alpha);
+    ws.mult.blend_from_qp(&ws.qp_solver, alpha);
 }
 
 /// Largest |multiplier| of the hard constraints in the QP solution (the exact-penalty
 /// threshold of `theta`); soft rows are excluded, they are penalised inside `phi`.
-fn max_hard_multiplier(prob: &OcpProblem, ws: &SqpWorkspace) -> f64 {
-    let s = &ws.qp_sol;
-    let max_abs = |groups: &[&[alloc::vec::Vec<f64>]]| {
-        groups.iter().flat_map(|g| g.iter()).flat_map(|v| v.iter()).fold(0.0_f64, |m, a| m.max(a.abs()))
-    };
-    // x_0 is fixed: the QP ignores its bounds, so stage 0 of lam_lbx / lam_ubx is skipped
-    let mut m = max_abs(&[&s.pi, &s.lam_lbu, &s.lam_ubu, &s.lam_lbx[1..], &s.lam_ubx[1..]]);
-    for k in 0..s.lam_lg.len() {
-        for (i, (l, u)) in s.lam_lg[k].iter().zip(&s.lam_ug[k]).enumerate() {
+fn max_hard_multiplier(prob: &OcpProblem, ws: &SqpWorkspace<'_>) -> f64 {
+    let max_abs = |m: f64, v: &[f64]| v.iter().fold(m, |m, a| m.max(a.abs()));
+    let mut m = 0.0_f64;
+    for (k, st) in ws.qp_solver.st.iter().enumerate() {
+        m = max_abs(max_abs(max_abs(m, st.it.pi), st.lam_lbu()), st.lam_ubu());
+        // x_0 is fixed: the QP ignores its bounds, so stage 0 of lam_lbx / lam_ubx is skipped
+        if k > 0 {
+            m = max_abs(max_abs(m, st.lam_lbx()), st.lam_ubx());
+        }
+        for (i, (l, u)) in st.lam_lg().iter().zip(st.lam_ug()).enumerate() {
             if prob.soft_at(k, i).is_none() {
                 m = m.max(l.abs()).max(u.abs());
             }
@@ -85,7 +86,7 @@ fn max_hard_multiplier(prob: &OcpProblem, ws: &SqpWorkspace) -> f64 {
 }
 
 /// `(phi, theta)` at `(ws.x_trial, ws.u_trial)`; `+inf` if any value is non-finite there.
-fn trial_values<K: OcpKernels>(kern: &mut K, prob: &OcpProblem, ws: &mut SqpWorkspace) -> Result<(f64, f64), SqpError> {
+fn trial_values<K: OcpKernels>(kern: &mut K, prob: &OcpProblem, ws: &mut SqpWorkspace<'_>) -> Result<(f64, f64), SqpError> {
     let lay = ws.lay;
     let (nx, n) = (lay.nx, lay.n);
     let mut f = 0.0;
@@ -140,16 +141,16 @@ fn trial_values<K: OcpKernels>(kern: &mut K, prob: &OcpProblem, ws: &mut SqpWork
 }
 
 /// Writes `w + alpha d` into the trial buffers.
-fn fill_trial(ws: &mut SqpWorkspace, alpha: f64) {
+fn fill_trial(ws: &mut SqpWorkspace<'_>, alpha: f64) {
     let lay = ws.lay;
     for k in 0..=lay.n {
         let xr = lay.x(k);
-        for ((t, x), d) in ws.x_trial[xr.clone()].iter_mut().zip(&ws.x[xr]).zip(&ws.qp_sol.x[k]) {
+        for ((t, x), d) in ws.x_trial[xr.clone()].iter_mut().zip(&ws.x[xr]).zip(ws.qp_solver.st[k].x()) {
             *t = x + alpha * d;
         }
         if k < lay.n {
             let ur = lay.u(k);
-            for ((t, u), d) in ws.u_trial[ur.clone()].iter_mut().zip(&ws.u[ur]).zip(&ws.qp_sol.u[k]) {
+            for ((t, u), d) in ws.u_trial[ur.clone()].iter_mut().zip(&ws.u[ur]).zip(ws.qp_solver.st[k].u()) {
                 *t = u + alpha * d;
             }
         }
@@ -157,24 +158,25 @@ fn fill_trial(ws: &mut SqpWorkspace, alpha: f64) {
 }
 
 /// Makes the trial point the iterate and blends the multipliers.
-fn accept_trial(ws: &mut SqpWorkspace, alpha: f64) {
+fn accept_trial(ws: &mut SqpWorkspace<'_>, alpha: f64) {
     core::mem::swap(&mut ws.x, &mut ws.x_trial);
     core::mem::swap(&mut ws.u, &mut ws.u_trial);
-    ws.mult.blend_from_qp(&ws.qp_sol, alpha);
+    ws.mult.blend_from_qp(&ws.qp_solver, alpha);
 }
 
 /// Upper bound of the directional derivative of `phi = f + P_soft` along the QP step:
 /// `g^T d + P_soft(h + J d) - P_soft(h)` (the soft penalty is convex, so its difference
 /// quotient over the unit step bounds its directional derivative from above). The merit's
 /// derivative adds `-rho theta`: the linearised hard constraints hold at the QP solution.
-fn objective_derivative(prob: &OcpProblem, ws: &SqpWorkspace) -> f64 {
+fn objective_derivative(prob: &OcpProblem, ws: &SqpWorkspace<'_>) -> f64 {
     let lay = ws.lay;
     let (nx, n) = (lay.nx, lay.n);
     let mut dd = -ws.soft_pen;
     for k in 0..=n {
-        let st = &ws.qp.stages[k];
-        let dx = &ws.qp_sol.x[k];
-        let du: &[f64] = if k < n { &ws.qp_sol.u[k] } else { &[] };
+        let w = &ws.qp_solver.st[k];
+        let st = &w.qp;
+        let dx = w.x();
+        let du: &[f64] = if k < n { w.u() } else { &[] };
         for i in 0..nx {
             dd += st.g[i] * dx[i];
         }
@@ -187,10 +189,10 @@ fn objective_derivative(prob: &OcpProblem, ws: &SqpWorkspace) -> f64 {
             if let Some(p) = prob.soft_at(k, i) {
                 let mut hl = hk[i];
                 for j in 0..nx {
-                    hl += st.c[i + j * st.ng] * dx[j];
+                    hl += st.c()[i + j * st.ng] * dx[j];
                 }
                 for j in 0..du.len() {
-                    hl += st.d[i + j * st.ng] * du[j];
+                    hl += st.d()[i + j * st.ng] * du[j];
                 }
                 dd += soft_penalty(p, (hl - uh[i]).max(0.0)) + soft_penalty(p, (lh[i] - hl).max(0.0));
             }
@@ -204,7 +206,7 @@ fn objective_derivative(prob: &OcpProblem, ws: &SqpWorkspace) -> f64 {
 pub(crate) fn merit_line_search<K: OcpKernels>(
     kern: &mut K,
     prob: &OcpProblem,
-    ws: &mut SqpWorkspace,
+    ws: &mut SqpWorkspace<'_>,
     ls: &LineSearchSettings,
     rho: &mut f64,
     history: &mut MeritHistory,
@@ -297,7 +299,7 @@ impl Filter {
 pub(crate) fn filter_line_search<K: OcpKernels>(
     kern: &mut K,
     prob: &OcpProblem,
-    ws: &mut SqpWorkspace,
+    ws: &mut SqpWorkspace<'_>,
     ls: &LineSearchSettings,
     fs: &FilterSettings,
     filter: &mut Filter,

@@ -64,19 +64,24 @@ pub use workspace::{Multipliers, SqpWorkspace};
 pub(crate) use settings::QpSettingsDef;
 
 use crate::kernel::{HessianMode, ModelInfo, OcpKernels};
-use crate::qp::{OcpQp, QpSolution, QpStatus};
+use crate::qp::QpStatus;
+#[cfg(feature = "alloc")]
+use crate::qp::{OcpQp, QpSolution};
 use clock::Stopwatch;
 use error::{check_finite, check_len};
 use globalization::LineSearch;
 
-/// The SQP solver: owns the kernels, the settings and a workspace sized in [`SqpSolver::new`].
+/// The SQP solver: owns the kernels and the settings; every buffer of the SQP, of its QP
+/// (data, iterate, factorisation) and its iteration log is in one memory block, the caller's
+/// ([`SqpSolverIn::new_in`], sized by [`SqpSolverIn::memory_size`]) or its own heap block
+/// ([`SqpSolver::new`], the owned convenience).
 /// Nothing allocates in `solve`, `prepare`, `feedback`, `rti_step` or `shift`.
 #[derive(Debug)]
-pub struct SqpSolver<K: OcpKernels> {
+pub struct SqpSolverIn<'a, K: OcpKernels> {
     kernels: K,
     info: ModelInfo,
     settings: SqpSettings,
-    ws: SqpWorkspace,
+    ws: SqpWorkspace<'a>,
     report: SqpReport,
     /// The iterate holds a solution or a guess (else the next solve initialises it).
     initialized: bool,
@@ -90,20 +95,67 @@ pub struct SqpSolver<K: OcpKernels> {
     merit_history: globalization::MeritHistory,
     /// Filter of the filter line search.
     filter: globalization::Filter,
-    /// Per-iteration records of the last solve (capacity max_iter + 1, never grown in a solve).
-    log: alloc::vec::Vec<IterationRecord>,
+    /// Per-iteration records of the last solve (room for `max_iter + 1` of the settings the
+    /// solver was built with); the first `log_len` are filled.
+    log: &'a mut [IterationRecord],
+    log_len: usize,
     /// The last QP was solved with the fallback regularisation.
     last_qp_fallback: bool,
+    /// The heap block of an owned solver (`None` in a caller's block); freed last.
+    #[cfg(feature = "alloc")]
+    _owned: Option<crate::mem::OwnedBlock>,
 }
 
-impl<K: OcpKernels> SqpSolver<K> {
-    /// Validates the settings and the model description, and sizes the workspace.
+/// An [`SqpSolverIn`] in its own heap block.
+pub type SqpSolver<K> = SqpSolverIn<'static, K>;
+
+#[cfg(feature = "alloc")]
+impl<K: OcpKernels> SqpSolverIn<'static, K> {
+    /// Validates the settings and the model description, and places the solver in its own
+    /// heap block of [`memory_size`](SqpSolverIn::memory_size) bytes.
     pub fn new(kernels: K, settings: SqpSettings) -> Result<Self, SqpError> {
         let info = *kernels.info();
         validate_model(&info)?;
         Self::check_settings(&info, &settings)?;
-        let ws = SqpWorkspace::new(info.dims, settings.effective_qp_settings(&info.dims))?;
-        Ok(SqpSolver {
+        let (owned, block) = crate::mem::OwnedBlock::new(Self::memory_size(&info, &settings));
+        let mut solver = Self::place(kernels, settings, block)?;
+        solver._owned = Some(owned);
+        Ok(solver)
+    }
+}
+
+impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
+    /// Bytes of the memory block a solver for `info`'s model with `settings` needs (any
+    /// alignment of the block): from the dimensions and `settings.max_iter` (iteration log).
+    pub fn memory_size(info: &ModelInfo, settings: &SqpSettings) -> usize {
+        let mut a = crate::mem::Arena::counting();
+        let _ = SqpWorkspace::build(&mut a, info.dims, settings.effective_qp_settings(&info.dims));
+        let _ = a.slice(settings.max_iter + 1, IterationRecord::default());
+        a.used()
+    }
+
+    /// Validates the settings and the model description, and places every buffer of the
+    /// solver in `block` (at least [`memory_size`](Self::memory_size) bytes, any alignment).
+    pub fn new_in(kernels: K, settings: SqpSettings, block: &'a mut [u8]) -> Result<Self, SqpError> {
+        let info = *kernels.info();
+        validate_model(&info)?;
+        Self::check_settings(&info, &settings)?;
+        Self::place(kernels, settings, block)
+    }
+
+    fn place(kernels: K, settings: SqpSettings, block: &'a mut [u8]) -> Result<Self, SqpError> {
+        let info = *kernels.info();
+        let required = Self::memory_size(&info, &settings);
+        if block.len() < required {
+            return Err(SqpError::Memory(crate::mem::MemoryError { required, given: block.len() }));
+        }
+        let qp_settings = settings.effective_qp_settings(&info.dims);
+        qp_settings.validate()?;
+        let mut a = crate::mem::Arena::new(block);
+        let ws = SqpWorkspace::build(&mut a, info.dims, qp_settings);
+        let log = a.slice(settings.max_iter + 1, IterationRecord::default());
+        a.finish().map_err(SqpError::Memory)?;
+        Ok(SqpSolverIn {
             kernels,
             info,
             settings,
@@ -115,9 +167,20 @@ impl<K: OcpKernels> SqpSolver<K> {
             rho: settings.line_search.initial_penalty,
             merit_history: Default::default(),
             filter: Default::default(),
-            log: alloc::vec::Vec::with_capacity(settings.max_iter + 1),
+            log,
+            log_len: 0,
             last_qp_fallback: false,
+            #[cfg(feature = "alloc")]
+            _owned: None,
         })
+    }
+
+    /// The record of the current iteration, if the log has room for it.
+    fn last_record(&mut self) -> Option<&mut IterationRecord> {
+        match self.log_len {
+            0 => None,
+            n => self.log.get_mut(n - 1),
+        }
     }
 
     fn check_settings(info: &ModelInfo, s: &SqpSettings) -> Result<(), SqpError> {
@@ -140,9 +203,6 @@ impl<K: OcpKernels> SqpSolver<K> {
     pub fn set_settings(&mut self, settings: SqpSettings) -> Result<(), SqpError> {
         Self::check_settings(&self.info, &settings)?;
         self.ws.qp_solver.set_settings(settings.effective_qp_settings(&self.info.dims))?;
-        if self.log.capacity() < settings.max_iter + 1 {
-            self.log.reserve_exact(settings.max_iter + 1 - self.log.len());
-        }
         self.settings = settings;
         Ok(())
     }
@@ -161,8 +221,11 @@ impl<K: OcpKernels> SqpSolver<K> {
     /// Per-iteration records of the last converged-mode `solve` (residuals, objective,
     /// violation, merit weight, step length, trials, QP iterations and status): the first
     /// place to look when a solve is slow or fails.
+    ///
+    /// The log has room for `max_iter + 1` records of the settings the solver was built with;
+    /// after `set_settings` with a larger `max_iter` the later iterations are not logged.
     pub fn iteration_log(&self) -> &[IterationRecord] {
-        &self.log
+        &self.log[..self.log_len]
     }
     /// State of stage k = 0..=N of the current iterate (the solution after a solve).
     pub fn x(&self, k: usize) -> &[f64] {
@@ -174,23 +237,26 @@ impl<K: OcpKernels> SqpSolver<K> {
     }
     /// All states, stage after stage ((N+1) x nx).
     pub fn states(&self) -> &[f64] {
-        &self.ws.x
+        self.ws.x
     }
     /// All inputs, stage after stage (N x nu).
     pub fn inputs(&self) -> &[f64] {
-        &self.ws.u
+        self.ws.u
     }
     /// Multipliers of the current iterate.
-    pub fn multipliers(&self) -> &Multipliers {
+    pub fn multipliers(&self) -> &Multipliers<'a> {
         &self.ws.mult
     }
-    /// The QP of the last iteration (step variables), for diagnostics.
-    pub fn qp(&self) -> &OcpQp {
-        &self.ws.qp
+    /// A copy of the QP of the last iteration (step variables), for diagnostics (allocates).
+    #[cfg(feature = "alloc")]
+    pub fn qp(&self) -> OcpQp {
+        let st = &self.ws.qp_solver.st;
+        OcpQp { nx: self.info.dims.nx, stages: st.iter().map(|w| w.qp.to_owned_stage()).collect(), x0: self.ws.qp_solver.x0.to_vec() }
     }
-    /// The solution of the last QP.
-    pub fn qp_solution(&self) -> &QpSolution {
-        &self.ws.qp_sol
+    /// A copy of the solution of the last QP, for diagnostics (allocates).
+    #[cfg(feature = "alloc")]
+    pub fn qp_solution(&self) -> QpSolution {
+        self.ws.qp_solver.solution()
     }
     /// The QP settings the last QP was (finally) solved with: the effective ones, or the
     /// fallback ones if the first attempt failed (to replay it offline).
@@ -203,7 +269,7 @@ impl<K: OcpKernels> SqpSolver<K> {
     }
     /// The guess the last solve started from: (states, inputs).
     pub fn last_initial_guess(&self) -> (&[f64], &[f64]) {
-        (&self.ws.guess_x, &self.ws.guess_u)
+        (self.ws.guess_x, self.ws.guess_u)
     }
 
     /// Sets the primal guess of the next solve ((N+1) x nx states, N x nu inputs, finite)
@@ -314,7 +380,7 @@ impl<K: OcpKernels> SqpSolver<K> {
         self.rho = self.settings.line_search.initial_penalty;
         self.merit_history.clear();
         self.filter.clear();
-        self.log.clear();
+        self.log_len = 0;
         self.report = SqpReport::default();
     }
 
@@ -339,7 +405,7 @@ impl<K: OcpKernels> SqpSolver<K> {
         if self.settings.qp.warm_start {
             self.ws.load_qp_warm_start();
         }
-        let mut qp_rep = self.ws.qp_solver.solve(&self.ws.qp, &mut self.ws.qp_sol);
+        let mut qp_rep = self.ws.qp_solver.solve_in_place();
         let (mut first_attempt, mut fell_back) = (0, false);
         let failed = |r: &Result<crate::qp::QpReport, crate::qp::QpError>| {
             matches!(r, Ok(rep) if matches!(rep.status, QpStatus::MaxIterations | QpStatus::NumericalFailure))
@@ -348,7 +414,7 @@ impl<K: OcpKernels> SqpSolver<K> {
             first_attempt = qp_rep.as_ref().map_or(0, |r| r.iterations);
             fell_back = true;
             self.ws.qp_solver.set_settings(self.settings.fallback_qp_settings(&self.info.dims))?;
-            qp_rep = self.ws.qp_solver.solve(&self.ws.qp, &mut self.ws.qp_sol);
+            qp_rep = self.ws.qp_solver.solve_in_place();
             self.ws.qp_solver.set_settings(self.settings.effective_qp_settings(&self.info.dims))?;
             self.report.qp_fallbacks += 1;
             self.report.qp_iterations += first_attempt;
@@ -358,15 +424,14 @@ impl<K: OcpKernels> SqpSolver<K> {
         let qp_rep = qp_rep?;
         self.report.qp_iterations += qp_rep.iterations;
         self.report.last_qp = qp_rep;
-        if let Some(rec) = self.log.last_mut() {
+        if let Some(rec) = self.last_record() {
             rec.qp_iterations = qp_rep.iterations + first_attempt;
             rec.qp_status = qp_rep.status;
             rec.qp_fallback = fell_back;
         }
         Ok(match qp_rep.status {
             QpStatus::Solved => {
-                let sol = &self.ws.qp_sol;
-                let finite = sol.x.iter().chain(&sol.u).chain(&sol.pi).all(|v| v.iter().all(|a| a.is_finite()));
+                let finite = self.ws.qp_solver.st.iter().all(|w| w.it.z.iter().chain(w.it.pi.iter()).all(|a| a.is_finite()));
                 if finite {
                     None
                 } else {
@@ -398,8 +463,8 @@ impl<K: OcpKernels> SqpSolver<K> {
             let res = eval::kkt(problem, &mut self.ws);
             self.report.timing.kernels += t.seconds();
             self.store_residuals(res);
-            if self.log.len() < self.log.capacity() {
-                self.log.push(IterationRecord {
+            if self.log_len < self.log.len() {
+                self.log[self.log_len] = IterationRecord {
                     iteration: iter,
                     res_stat: res.stat,
                     res_eq: res.eq,
@@ -408,7 +473,8 @@ impl<K: OcpKernels> SqpSolver<K> {
                     objective: self.ws.cost + self.ws.soft_pen,
                     violation: self.ws.viol_l1,
                     ..IterationRecord::default()
-                });
+                };
+                self.log_len += 1;
             }
             if self.converged(&res) {
                 break SqpStatus::Converged;
@@ -431,7 +497,7 @@ impl<K: OcpKernels> SqpSolver<K> {
                 Globalization::FullStep => {
                     globalization::apply_step(&mut self.ws, 1.0);
                     self.report.last_step = 1.0;
-                    if let Some(rec) = self.log.last_mut() {
+                    if let Some(rec) = self.last_record() {
                         rec.step = 1.0;
                     }
                 }
@@ -445,8 +511,9 @@ impl<K: OcpKernels> SqpSolver<K> {
                     self.report.timing.line_search += t.seconds();
                     self.report.merit_penalty = self.rho;
                     let ls = ls?;
-                    if let Some(rec) = self.log.last_mut() {
-                        rec.merit_penalty = if self.settings.globalization == Globalization::Filter { 0.0 } else { self.rho };
+                    let merit_penalty = if self.settings.globalization == Globalization::Filter { 0.0 } else { self.rho };
+                    if let Some(rec) = self.last_record() {
+                        rec.merit_penalty = merit_penalty;
                         (rec.step, rec.trials) = match ls {
                             LineSearch::Accepted(alpha, trials) => (alpha, trials),
                             LineSearch::Failed(trials) => (0.0, trials),
@@ -508,7 +575,7 @@ impl<K: OcpKernels> SqpSolver<K> {
             return Err(SqpError::NotPrepared);
         }
         let t = Stopwatch::start();
-        for ((d, m), x) in self.ws.qp.x0.iter_mut().zip(x0).zip(&self.ws.x) {
+        for ((d, m), x) in self.ws.qp_solver.x0.iter_mut().zip(x0).zip(self.ws.x.iter()) {
             *d = m - x;
         }
         let stop = self.solve_qp();

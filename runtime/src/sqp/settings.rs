@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use super::SqpError;
 use crate::kernel::{HessianMode, OcpDims};
-use crate::qp::{QpSettings, Regularization};
+use crate::qp::{QpIterationSettings, QpSettings, Regularization};
 
 /// How far each call to `solve` iterates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -111,14 +111,15 @@ pub struct SqpSettings {
     pub line_search: LineSearchSettings,
     /// Filter parameters (used with [`Globalization::Filter`]).
     pub filter: FilterSettings,
-    /// Hessian regularisation applied by the QP solver; overrides `qp.regularization`.
+    /// Hessian regularisation applied by the QP solver (the only place it is set for the
+    /// SQP's QPs: `qp` has no regularisation fields).
     /// Default `Reduced`: the exact Hessian is kept where the reduced Hessian is positive
     /// definite, which keeps exact-Hessian SQP quadratically convergent with active nonlinear
     /// constraints (Mirror: 29 iterations mean on canal-bench-v1, Reduced: 3.2).
     #[serde(with = "RegularizationDef")]
     pub regularization: Regularization,
     /// Eigenvalue floor / Levenberg weight / reduced-Hessian pivot floor of `regularization`
-    /// (and of `fallback_regularization`); overrides `qp.reg_eps`.
+    /// (and of `fallback_regularization`).
     pub reg_eps: f64,
     /// Regularisation of a second attempt when the QP with `regularization` fails
     /// (iteration limit or numerical failure, e.g. a non-convex QP): the same QP is solved
@@ -141,12 +142,12 @@ pub struct SqpSettings {
     /// every solve starts from x_k = x0, u_k = 0 (projected on the bounds), zero multipliers,
     /// unless `set_initial_guess` was called.
     pub warm_start: bool,
-    /// Settings of the interior-point QP solver (its regularisation fields are overridden, its
-    /// tolerances tightened to the SQP's: see [`SqpSettings::effective_qp_settings`]). With
+    /// Iteration settings of the interior-point QP solver (its tolerances are tightened to the
+    /// SQP's: see [`SqpSettings::effective_qp_settings`]). With
     /// `qp.warm_start` the SQP starts each QP from a zero step and the current NLP
     /// multipliers (shifted ones after `shift`), its best prediction of the QP's solution.
-    #[serde(with = "QpSettingsDef")]
-    pub qp: QpSettings,
+    #[serde(with = "QpIterationSettingsDef")]
+    pub qp: QpIterationSettings,
 }
 
 impl Default for SqpSettings {
@@ -172,7 +173,7 @@ impl Default for SqpSettings {
             // and without the QP end-game, which the SQP's own KKT test makes redundant: with it
             // the canal-bench-v1 median solve goes from 1.78 to 2.98 ms (6.6 instead of 5.1
             // interior-point iterations per QP)
-            qp: QpSettings { warm_start: true, polish: false, ..QpSettings::default() },
+            qp: QpIterationSettings { warm_start: true, polish: false, ..QpIterationSettings::default() },
         }
     }
 }
@@ -261,15 +262,14 @@ impl SqpSettings {
     ///   the QP's default 1e-8).
     pub fn effective_qp_settings(&self, dims: &OcpDims) -> QpSettings {
         let sides = 2 * (dims.n * (dims.nx + dims.nu + dims.nh) + dims.nh_e);
-        QpSettings {
-            regularization: self.regularization,
-            reg_eps: self.reg_eps,
+        let it = QpIterationSettings {
             tol_stat: self.qp.tol_stat.min(QP_TOL_FRACTION * self.tol_stat),
             tol_eq: self.qp.tol_eq.min(QP_TOL_FRACTION * self.tol_eq),
             tol_ineq: self.qp.tol_ineq.min(QP_TOL_FRACTION * self.tol_ineq),
             tol_comp: self.qp.tol_comp.min(QP_TOL_FRACTION * self.tol_comp / sides.max(1) as f64),
             ..self.qp
-        }
+        };
+        QpSettings::with_regularization(it, self.regularization, self.reg_eps)
     }
 }
 
@@ -291,6 +291,19 @@ pub(crate) enum RegularizationDef {
     Project,
     Levenberg,
     Reduced,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(remote = "QpIterationSettings")]
+pub(crate) struct QpIterationSettingsDef {
+    max_iter: usize,
+    tol_stat: f64,
+    tol_eq: f64,
+    tol_ineq: f64,
+    tol_comp: f64,
+    warm_start: bool,
+    #[serde(default)]
+    polish: bool,
 }
 
 #[derive(Serialize, Deserialize)]

@@ -1,13 +1,11 @@
 //! Memory of the SQP, sized once from the model dimensions.
 
-use alloc::vec;
-use alloc::vec::Vec;
 use core::ops::Range;
 
 use crate::kernel::OcpDims;
-use crate::qp::{OcpQp, QpSettings, QpSolution, QpSolver};
+use crate::mem::Arena;
+use crate::qp::{QpSettings, QpSolverIn};
 
-use super::SqpError;
 
 /// Index arithmetic of the flat stage-by-stage vectors.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -52,35 +50,35 @@ impl Layout {
 }
 
 /// NLP multipliers, in the sign convention of [`crate::qp`] (inequality multipliers >= 0).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Multipliers {
+#[derive(Debug)]
+pub struct Multipliers<'a> {
     pub(crate) lay: Layout,
-    pub(crate) pi: Vec<f64>,
-    pub(crate) lam_lbx: Vec<f64>,
-    pub(crate) lam_ubx: Vec<f64>,
-    pub(crate) lam_lbu: Vec<f64>,
-    pub(crate) lam_ubu: Vec<f64>,
-    pub(crate) lam_lh: Vec<f64>,
-    pub(crate) lam_uh: Vec<f64>,
+    pub(crate) pi: &'a mut [f64],
+    pub(crate) lam_lbx: &'a mut [f64],
+    pub(crate) lam_ubx: &'a mut [f64],
+    pub(crate) lam_lbu: &'a mut [f64],
+    pub(crate) lam_ubu: &'a mut [f64],
+    pub(crate) lam_lh: &'a mut [f64],
+    pub(crate) lam_uh: &'a mut [f64],
 }
 
-impl Multipliers {
-    fn new(lay: Layout) -> Self {
+impl<'a> Multipliers<'a> {
+    fn new(a: &mut Arena<'a>, lay: Layout) -> Self {
         let nxs = (lay.n + 1) * lay.nx;
         let nus = lay.n * lay.nu;
         Multipliers {
             lay,
-            pi: vec![0.0; lay.n * lay.nx],
-            lam_lbx: vec![0.0; nxs],
-            lam_ubx: vec![0.0; nxs],
-            lam_lbu: vec![0.0; nus],
-            lam_ubu: vec![0.0; nus],
-            lam_lh: vec![0.0; lay.h_len()],
-            lam_uh: vec![0.0; lay.h_len()],
+            pi: a.zeros(lay.n * lay.nx),
+            lam_lbx: a.zeros(nxs),
+            lam_ubx: a.zeros(nxs),
+            lam_lbu: a.zeros(nus),
+            lam_ubu: a.zeros(nus),
+            lam_lh: a.zeros(lay.h_len()),
+            lam_uh: a.zeros(lay.h_len()),
         }
     }
     pub(crate) fn zero(&mut self) {
-        for v in [&mut self.pi, &mut self.lam_lbx, &mut self.lam_ubx, &mut self.lam_lbu, &mut self.lam_ubu, &mut self.lam_lh, &mut self.lam_uh] {
+        for v in [&mut *self.pi, &mut *self.lam_lbx, &mut *self.lam_ubx, &mut *self.lam_lbu, &mut *self.lam_ubu, &mut *self.lam_lh, &mut *self.lam_uh] {
             v.fill(0.0);
         }
     }
@@ -102,7 +100,7 @@ impl Multipliers {
     }
 
     /// `self += alpha * (qp - self)`: the QP multipliers estimate those of the next iterate.
-    pub(crate) fn blend_from_qp(&mut self, sol: &QpSolution, alpha: f64) {
+    pub(crate) fn blend_from_qp(&mut self, sol: &QpSolverIn<'_>, alpha: f64) {
         let lay = self.lay;
         let blend = |dst: &mut [f64], src: &[f64]| {
             for (d, s) in dst.iter_mut().zip(src) {
@@ -110,39 +108,40 @@ impl Multipliers {
             }
         };
         for k in 0..=lay.n {
+            let st = &sol.st[k];
             if k < lay.n {
-                blend(&mut self.pi[lay.x(k)], &sol.pi[k]);
-                blend(&mut self.lam_lbu[lay.u(k)], &sol.lam_lbu[k]);
-                blend(&mut self.lam_ubu[lay.u(k)], &sol.lam_ubu[k]);
+                blend(&mut self.pi[lay.x(k)], st.it.pi);
+                blend(&mut self.lam_lbu[lay.u(k)], st.lam_lbu());
+                blend(&mut self.lam_ubu[lay.u(k)], st.lam_ubu());
             }
             // x_0 is fixed, its bounds are not part of the problem
             if k > 0 {
-                blend(&mut self.lam_lbx[lay.x(k)], &sol.lam_lbx[k]);
-                blend(&mut self.lam_ubx[lay.x(k)], &sol.lam_ubx[k]);
+                blend(&mut self.lam_lbx[lay.x(k)], st.lam_lbx());
+                blend(&mut self.lam_ubx[lay.x(k)], st.lam_ubx());
             }
-            blend(&mut self.lam_lh[lay.h(k)], &sol.lam_lg[k]);
-            blend(&mut self.lam_uh[lay.h(k)], &sol.lam_ug[k]);
+            blend(&mut self.lam_lh[lay.h(k)], st.lam_lg());
+            blend(&mut self.lam_uh[lay.h(k)], st.lam_ug());
         }
     }
 }
 
-/// Everything the SQP touches during a solve, allocated once in [`SqpWorkspace::new`].
+/// Everything the SQP touches during a solve, carved once from the solver's memory block.
+/// The QP is assembled inside the QP solver's block, and its solution is read there.
 #[derive(Debug)]
-pub struct SqpWorkspace {
+pub struct SqpWorkspace<'a> {
     pub(crate) lay: Layout,
-    /// QP built at the current iterate (step variables).
-    pub(crate) qp: OcpQp,
-    pub(crate) qp_sol: QpSolution,
-    pub(crate) qp_solver: QpSolver,
+    /// The QP solver, which holds the QP built at the current iterate (step variables) and
+    /// its solution.
+    pub(crate) qp_solver: QpSolverIn<'a>,
     /// Current iterate, stage after stage.
-    pub(crate) x: Vec<f64>,
-    pub(crate) u: Vec<f64>,
-    pub(crate) mult: Multipliers,
+    pub(crate) x: &'a mut [f64],
+    pub(crate) u: &'a mut [f64],
+    pub(crate) mult: Multipliers<'a>,
     /// Trial point of the line search.
-    pub(crate) x_trial: Vec<f64>,
-    pub(crate) u_trial: Vec<f64>,
+    pub(crate) x_trial: &'a mut [f64],
+    pub(crate) u_trial: &'a mut [f64],
     /// Constraint values h_k (then h_N) at the current iterate.
-    pub(crate) h: Vec<f64>,
+    pub(crate) h: &'a mut [f64],
     /// Cost (without soft penalties) at the current iterate.
     pub(crate) cost: f64,
     /// Soft-constraint penalty at the current iterate.
@@ -151,74 +150,70 @@ pub struct SqpWorkspace {
     pub(crate) viol_l1: f64,
     /// Scratch: F(x, u) (nx), h at a trial point and mu = lam_uh - lam_lh (max(nh, nh_e)),
     /// a stationarity residual (nx + nu).
-    pub(crate) xnext: Vec<f64>,
-    pub(crate) h_trial: Vec<f64>,
-    pub(crate) mu: Vec<f64>,
-    pub(crate) r: Vec<f64>,
+    pub(crate) xnext: &'a mut [f64],
+    pub(crate) h_trial: &'a mut [f64],
+    pub(crate) mu: &'a mut [f64],
+    pub(crate) r: &'a mut [f64],
     /// Guess the last solve started from (for snapshots).
-    pub(crate) guess_x: Vec<f64>,
-    pub(crate) guess_u: Vec<f64>,
+    pub(crate) guess_x: &'a mut [f64],
+    pub(crate) guess_u: &'a mut [f64],
 }
 
-impl SqpWorkspace {
-    /// Writes the QP's warm start into `qp_sol`: a zero step and the current NLP multipliers
-    /// (the QP's multipliers are the next NLP estimates, so these are its prediction), and
-    /// soft slacks at the current violation.
+impl<'a> SqpWorkspace<'a> {
+    /// Writes the QP's warm start into its iterate: a zero step and the current NLP
+    /// multipliers (the QP's multipliers are the next NLP estimates, so these are its
+    /// prediction), and soft slacks at the current violation.
     pub(crate) fn load_qp_warm_start(&mut self) {
         let lay = self.lay;
-        let (m, sol) = (&self.mult, &mut self.qp_sol);
+        let (nx, m) = (lay.nx, &self.mult);
         for k in 0..=lay.n {
-            sol.x[k].fill(0.0);
-            sol.lam_lbx[k].copy_from_slice(&m.lam_lbx[lay.x(k)]);
-            sol.lam_ubx[k].copy_from_slice(&m.lam_ubx[lay.x(k)]);
+            let w = &mut self.qp_solver.st[k];
+            let (nz, ng) = (w.nz, w.ng);
+            let it = &mut w.it;
+            it.z.fill(0.0);
+            it.lam_l[..nx].copy_from_slice(&m.lam_lbx[lay.x(k)]);
+            it.lam_u[..nx].copy_from_slice(&m.lam_ubx[lay.x(k)]);
             if k < lay.n {
-                sol.u[k].fill(0.0);
-                sol.pi[k].copy_from_slice(&m.pi[lay.x(k)]);
-                sol.lam_lbu[k].copy_from_slice(&m.lam_lbu[lay.u(k)]);
-                sol.lam_ubu[k].copy_from_slice(&m.lam_ubu[lay.u(k)]);
+                it.pi.copy_from_slice(&m.pi[lay.x(k)]);
+                it.lam_l[nx..nz].copy_from_slice(&m.lam_lbu[lay.u(k)]);
+                it.lam_u[nx..nz].copy_from_slice(&m.lam_ubu[lay.u(k)]);
             }
-            sol.lam_lg[k].copy_from_slice(&m.lam_lh[lay.h(k)]);
-            sol.lam_ug[k].copy_from_slice(&m.lam_uh[lay.h(k)]);
-            let st = &self.qp.stages[k];
-            for i in 0..st.ng {
+            it.lam_l[nz..].copy_from_slice(&m.lam_lh[lay.h(k)]);
+            it.lam_u[nz..].copy_from_slice(&m.lam_uh[lay.h(k)]);
+            let st = &w.qp;
+            for i in 0..ng {
                 // st.lg = lh - h > 0 and st.ug = uh - h < 0 are violations
-                sol.sl[k][i] = st.lg[i].max(0.0);
-                sol.su[k][i] = (-st.ug[i]).max(0.0);
+                it.s_l[i] = st.lg[i].max(0.0);
+                it.s_u[i] = (-st.ug[i]).max(0.0);
             }
         }
     }
 
-    /// Sizes everything from the dimensions and builds the QP solver.
-    pub fn new(dims: OcpDims, qp_settings: QpSettings) -> Result<Self, SqpError> {
+    /// Carves everything for a model of dimensions `dims` out of `arena`.
+    pub(crate) fn build(arena: &mut Arena<'a>, dims: OcpDims, qp_settings: QpSettings) -> Self {
         let lay = Layout::new(dims);
-        let mut ng = vec![dims.nh; dims.n + 1];
-        ng[dims.n] = dims.nh_e;
-        let qp = OcpQp::zeros(dims.nx, dims.nu, &ng);
-        let qp_sol = QpSolution::for_qp(&qp);
-        let qp_solver = QpSolver::new(&qp, qp_settings)?;
+        let qp_solver = QpSolverIn::build(arena, dims.nx, dims.n, |k| if k == dims.n { (0, dims.nh_e) } else { (dims.nu, dims.nh) }, qp_settings);
         let nxs = (dims.n + 1) * dims.nx;
         let nus = dims.n * dims.nu;
         let nhm = dims.nh.max(dims.nh_e);
-        Ok(SqpWorkspace {
+        SqpWorkspace {
             lay,
-            qp,
-            qp_sol,
             qp_solver,
-            x: vec![0.0; nxs],
-            u: vec![0.0; nus],
-            mult: Multipliers::new(lay),
-            x_trial: vec![0.0; nxs],
-            u_trial: vec![0.0; nus],
-            h: vec![0.0; lay.h_len()],
+            x: arena.zeros(nxs),
+            u: arena.zeros(nus),
+            mult: Multipliers::new(arena, lay),
+            x_trial: arena.zeros(nxs),
+            u_trial: arena.zeros(nus),
+            h: arena.zeros(lay.h_len()),
             cost: 0.0,
             soft_pen: 0.0,
             viol_l1: 0.0,
-            xnext: vec![0.0; dims.nx],
-            h_trial: vec![0.0; nhm],
-            mu: vec![0.0; nhm],
-            r: vec![0.0; dims.nx + dims.nu],
-            guess_x: vec![0.0; nxs],
-            guess_u: vec![0.0; nus],
-        })
+            xnext: arena.zeros(dims.nx),
+            h_trial: arena.zeros(nhm),
+            mu: arena.zeros(nhm),
+            r: arena.zeros(dims.nx + dims.nu),
+            guess_x: arena.zeros(nxs),
+            guess_u: arena.zeros(nus),
+        }
     }
 }
