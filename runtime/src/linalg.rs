@@ -35,15 +35,79 @@ pub fn gemv_n(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y
     }
 }
 
+/// `x . y` over `x.len()` entries with four independent partial sums (the products of a
+/// stage-sized dot product overlap instead of waiting on one another).
+#[inline(always)]
+pub fn dot(x: &[f64], y: &[f64]) -> f64 {
+    let y = &y[..x.len()];
+    let (mut s0, mut s1, mut s2, mut s3) = (0.0, 0.0, 0.0, 0.0);
+    let mut xc = x.chunks_exact(4);
+    let mut yc = y.chunks_exact(4);
+    for (p, q) in (&mut xc).zip(&mut yc) {
+        s0 += p[0] * q[0];
+        s1 += p[1] * q[1];
+        s2 += p[2] * q[2];
+        s3 += p[3] * q[3];
+    }
+    for (p, q) in xc.remainder().iter().zip(yc.remainder()) {
+        s0 += p * q;
+    }
+    (s0 + s1) + (s2 + s3)
+}
+
 /// `y = beta * y + alpha * A^T x`, `A` is `m x n` (so `x` has `m` entries, `y` has `n`).
 #[inline]
 pub fn gemv_t(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
     debug_assert!(a.len() >= m * n && x.len() >= m && y.len() >= n);
+    if m == 0 {
+        for yj in y[..n].iter_mut() {
+            *yj = if beta == 0.0 { 0.0 } else { beta * *yj };
+        }
+        return;
+    }
     let x = &x[..m];
-    for (j, yj) in y[..n].iter_mut().enumerate() {
-        let col = &a[j * m..j * m + m];
-        let dot: f64 = col.iter().zip(x).map(|(p, q)| p * q).sum();
-        *yj = if beta == 0.0 { alpha * dot } else { beta * *yj + alpha * dot };
+    for (yj, col) in y[..n].iter_mut().zip(a[..m * n].chunks_exact(m)) {
+        let d = dot(col, x);
+        *yj = if beta == 0.0 { alpha * d } else { beta * *yj + alpha * d };
+    }
+}
+
+/// `C += A^T B` for a product known to be symmetric (e.g. `A^T P A` with `B = P A`, `P`
+/// symmetric): the lower triangle is computed and mirrored. `A`, `B` are `k x n`.
+pub fn gemm_tn_sym(n: usize, k: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
+    debug_assert!(a.len() >= k * n && b.len() >= k * n && c.len() >= n * n);
+    if k == 0 {
+        return;
+    }
+    for j in 0..n {
+        let bj = &b[j * k..j * k + k];
+        for i in j..n {
+            let v = dot(&a[i * k..i * k + k], bj);
+            c[i + j * n] += v;
+            if i != j {
+                c[j + i * n] += v;
+            }
+        }
+    }
+}
+
+/// `C += alpha * A^T A`, `A` is `k x n`, `C` is `n x n`; the product is computed once per
+/// pair and written to both triangles.
+pub fn syrk_tn(n: usize, k: usize, alpha: f64, a: &[f64], c: &mut [f64]) {
+    debug_assert!(a.len() >= k * n && c.len() >= n * n);
+    if k == 0 {
+        return;
+    }
+    let a = &a[..k * n];
+    for j in 0..n {
+        let aj = &a[j * k..j * k + k];
+        for i in j..n {
+            let v = alpha * dot(&a[i * k..i * k + k], aj);
+            c[i + j * n] += v;
+            if i != j {
+                c[j + i * n] += v;
+            }
+        }
     }
 }
 
@@ -60,23 +124,41 @@ pub fn gemm_nn(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], b
 #[allow(clippy::too_many_arguments)]
 pub fn gemm_tn(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], beta: f64, c: &mut [f64]) {
     debug_assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
-    for j in 0..n {
-        gemv_t(k, m, alpha, a, &b[j * k..j * k + k], beta, &mut c[j * m..j * m + m]);
+    if m == 0 {
+        return;
+    }
+    for (j, cj) in c[..m * n].chunks_exact_mut(m).enumerate() {
+        gemv_t(k, m, alpha, a, &b[j * k..j * k + k], beta, cj);
     }
 }
 
 /// `C += A^T diag(w) A`, `A` is `k x n`, `C` is `n x n` (both triangles are written).
 pub fn syrk_tn_diag(n: usize, k: usize, a: &[f64], w: &[f64], c: &mut [f64]) {
     debug_assert!(a.len() >= k * n && w.len() >= k && c.len() >= n * n);
+    if k == 0 {
+        return;
+    }
     let w = &w[..k];
+    let a = &a[..k * n];
+    // column j of diag(w) A, once per column instead of once per pair
+    let mut wa = [0.0; 64];
     for j in 0..n {
         let aj = &a[j * k..j * k + k];
+        let wj: &[f64] = if k <= wa.len() {
+            for ((d, p), r) in wa.iter_mut().zip(aj).zip(w) {
+                *d = p * r;
+            }
+            &wa[..k]
+        } else {
+            &[]
+        };
         for i in j..n {
             let ai = &a[i * k..i * k + k];
-            let mut s = 0.0;
-            for ((p, q), r) in ai.iter().zip(aj).zip(w) {
-                s += p * q * r;
-            }
+            let s = if k <= wa.len() {
+                dot(ai, wj)
+            } else {
+                ai.iter().zip(aj).zip(w).map(|((p, q), r)| p * q * r).sum()
+            };
             c[i + j * n] += s;
             if i != j {
                 c[j + i * n] += s;

@@ -123,11 +123,11 @@ pub(crate) fn factor<'a, S: LqAccess<'a>>(st: &mut [S], reduced: Option<f64>) ->
             // matrix, so the added curvature stays PSD in floating point even when the barrier
             // weights make P huge (the explicit product loses definiteness there).
             la::gemm_tn(nx, nz, nx, 1.0, next.lp, ab, 0.0, s.pab);
-            la::gemm_tn(nz, nz, nx, 1.0, s.pab, s.pab, 1.0, s.hc);
+            la::syrk_tn(nz, nx, 1.0, s.pab, s.hc);
         } else {
             // P is only semidefinite: pab = P [A B];  Hc += [A B]^T pab.
             la::gemm_nn(nx, nz, nx, 1.0, p_next, ab, 0.0, s.pab);
-            la::gemm_tn(nz, nz, nx, 1.0, ab, s.pab, 1.0, s.hc);
+            la::gemm_tn_sym(nz, nx, ab, s.pab, s.hc);
         }
         for j in 0..nu {
             for i in 0..nu {
@@ -166,8 +166,7 @@ pub(crate) fn factor<'a, S: LqAccess<'a>>(st: &mut [S], reduced: Option<f64>) ->
                     s.pm[i + j * nx] = s.hc[i + j * nz];
                 }
             }
-            la::gemm_tn(nx, nx, nu, -1.0, s.ym, s.ym, 1.0, s.pm);
-            la::symmetrize(nx, s.pm);
+            la::syrk_tn(nx, nu, -1.0, s.ym, s.pm);
             factor_p(s, reduced.is_some());
         }
     }
