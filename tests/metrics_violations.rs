@@ -3,10 +3,10 @@
 
 use std::f64::consts::PI;
 
-use ra_mpcc::metrics::{agent_metrics, regions_occupied, violations, Encounter, Handedness, NormZones};
-use ra_mpcc::map::OccupancyGrid;
-use ra_mpcc::sim::{ControlRecord, ControlStatus, GoalOutcome, RunRecord, Sample, VesselInfo};
-use ra_mpcc::world::{ObservedVessel, VesselKind};
+use canal_sim::metrics::{agent_metrics, regions_occupied, violations, Encounter, Handedness, NormZones};
+use canal_planner::map::OccupancyGrid;
+use canal_sim::simulator::{ControlRecord, ControlStatus, GoalOutcome, RunRecord, Sample, VesselInfo};
+use canal_planner::world::{ObservedVessel, VesselKind};
 
 const DT: f64 = 0.05;
 
@@ -44,7 +44,7 @@ fn record(n: usize, other: impl Fn(f64) -> Option<[f64; 5]>, other_size: (f64, f
         goal_tolerance: 1.0,
         vessels: vec![info(0, 0.9, 0.45, true), info(1, other_size.0, other_size.1, false)],
         samples,
-        controls: vec![ControlRecord { t: 0.0, vessel: 0, command: [0.0; 4], applied: [0.0; 4], status: ControlStatus::Ok, solve_ms: 1.0, slack_used: 0.0 }],
+        controls: vec![ControlRecord { t: 0.0, vessel: 0, command: [0.0; 4], applied: [0.0; 4], status: ControlStatus::Ok, source: Default::default(), work: Default::default(), solve_ms: 1.0, slack_used: 0.0 }],
         goals: vec![GoalOutcome { vessel: 0, reached_at: None, diverged: false }],
     }
 }

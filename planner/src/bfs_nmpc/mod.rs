@@ -22,7 +22,7 @@ mod reference;
 mod tracker;
 
 pub use planner::{BfsPlanner, BfsSettings, Connectivity, PlanOutcome, PlanReport, PlannerError};
-pub use reference::{wrap_angle, LocalReference, StageReference};
+pub use reference::{LocalReference, StageReference};
 pub use tracker::{NmpcTracker, TrackError, TrackerSettings};
 
 use std::time::Instant;
@@ -30,7 +30,7 @@ use std::time::Instant;
 use thiserror::Error;
 
 use crate::path::{PathError, ReferencePath};
-use crate::sim::{ControlOutput, ControlStatus, Controller, FactoryError, ScenarioContext};
+use crate::controller::{CommandSource, ControlOutput, ControlStatus, Controller, PlanWork, ScenarioContext};
 use crate::vessel::State;
 use crate::world::ObservedVessel;
 
@@ -156,13 +156,6 @@ impl BfsNmpc {
         })
     }
 
-    /// Factory for the method registry.
-    pub fn factory(ctx: &ScenarioContext) -> Result<Box<dyn Controller>, FactoryError> {
-        Self::new(ctx)
-            .map(|c| Box::new(c) as Box<dyn Controller>)
-            .map_err(|e| FactoryError { method: METHOD_NAME.into(), message: e.to_string() })
-    }
-
     /// The planner (last plan, its path and report).
     pub fn planner(&self) -> &BfsPlanner {
         &self.planner
@@ -182,7 +175,15 @@ impl BfsNmpc {
 
     fn fail(&mut self, status: ControlStatus, started: Instant) -> ControlOutput {
         self.tracker.reset();
-        ControlOutput { command: [0.0; 4], status, solve_ms: started.elapsed().as_secs_f64() * 1e3, predicted: Vec::new(), slack_used: 0.0 }
+        ControlOutput {
+            command: [0.0; 4],
+            status,
+            source: CommandSource::ZeroThrust,
+            work: PlanWork::default(),
+            solve_ms: started.elapsed().as_secs_f64() * 1e3,
+            predicted: Vec::new(),
+            slack_used: 0.0,
+        }
     }
 
     /// Goal candidates: the look-ahead point, then the global path back towards the ego every
@@ -246,6 +247,8 @@ impl Controller for BfsNmpc {
                 ControlOutput {
                     command: self.tracker.first_input(),
                     status: ControlStatus::Ok,
+                    source: CommandSource::Fresh,
+                    work: PlanWork::default(),
                     solve_ms: started.elapsed().as_secs_f64() * 1e3,
                     predicted,
                     slack_used: 0.0,
