@@ -863,6 +863,8 @@ pub struct SqpBreakdown {
     pub qp_iterations_per_sqp_iteration: f64,
     /// Interior-point iterations per solve.
     pub qp_iterations_per_solve: f64,
+    /// Total QP time over total interior-point iterations of the run [µs].
+    pub qp_us_per_ipm_iteration: f64,
 }
 
 fn sqp_breakdown(run: &ClosedLoop) -> SqpBreakdown {
@@ -880,6 +882,18 @@ fn sqp_breakdown(run: &ClosedLoop) -> SqpBreakdown {
         total_ms: t,
         qp_iterations_per_sqp_iteration: qp_it as f64 / sqp_it.max(1) as f64,
         qp_iterations_per_solve: qp_it as f64 / n,
+        qp_us_per_ipm_iteration: qp_us_per_ipm_iteration(&reps),
+    }
+}
+
+/// Total QP time over total interior-point iterations [µs] (0 without iterations).
+fn qp_us_per_ipm_iteration(reps: &[&SqpReport]) -> f64 {
+    let qp_s: f64 = reps.iter().map(|r| r.timing.qp).sum();
+    let it: usize = reps.iter().map(|r| r.qp_iterations).sum();
+    if it == 0 {
+        0.0
+    } else {
+        qp_s * 1e6 / it as f64
     }
 }
 
@@ -894,6 +908,8 @@ pub struct RtiBreakdown {
     pub feedback_median_ms: f64,
     /// Interior-point iterations per step.
     pub qp_iterations_per_step: f64,
+    /// Total QP time over total interior-point iterations of the RTI run [µs].
+    pub qp_us_per_ipm_iteration: f64,
     /// Median KKT stationarity residual at the linearisation points.
     pub median_res_stat: f64,
     /// Largest constraint violation (equality or inequality) at the linearisation points.
@@ -910,6 +926,7 @@ fn rti_breakdown(run: &ClosedLoop) -> RtiBreakdown {
         feedback_ms: fb.iter().sum::<f64>() / n,
         feedback_median_ms: percentiles(&fb).0,
         qp_iterations_per_step: reps.iter().map(|r| r.qp_iterations).sum::<usize>() as f64 / n,
+        qp_us_per_ipm_iteration: qp_us_per_ipm_iteration(&reps),
         median_res_stat: percentiles(&stat).0,
         max_res_constraints: reps.iter().map(|r| r.res_eq.max(r.res_ineq)).fold(0.0, f64::max),
     }
@@ -1030,6 +1047,11 @@ pub struct BenchResult {
     pub ipopt: Option<SolverStats>,
     /// Median IPOPT time over median SQP time.
     pub ratio_ipopt_over_sqp: Option<f64>,
+    /// Median IPOPT time over median RTI step time (same run).
+    pub ratio_ipopt_over_rti: Option<f64>,
+    /// Total QP time over total interior-point iterations of the converged SQP run [µs]
+    /// (the RTI run's is in `rti_breakdown`).
+    pub qp_us_per_ipm_iteration: f64,
     /// Closed-loop safety of (a).
     pub sqp_closed_loop: ClosedLoopMetrics,
     /// Closed-loop safety of (b).
@@ -1100,19 +1122,23 @@ pub fn run_canal_bench(opts: &BenchOptions) -> Result<BenchResult, BenchError> {
     });
     let ipopt_details = ipopt.map(|p| p.0);
     let ipopt_stats = ipopt_details.as_ref().map(|p| p.stats.clone());
+    let rti = rti_run.as_ref().map(loop_stats);
+    let sqp_breakdown = sqp_breakdown(&sqp_run);
     let result = BenchResult {
         bench: BENCH_NAME,
         steps: opts.steps,
         control_period_s: CONTROL_PERIOD,
         ratio_ipopt_over_sqp: ipopt_stats.as_ref().map(|i| i.median_ms / sqp.median_ms),
+        ratio_ipopt_over_rti: ipopt_stats.as_ref().zip(rti.as_ref()).map(|(i, r)| i.median_ms / r.median_ms),
+        qp_us_per_ipm_iteration: sqp_breakdown.qp_us_per_ipm_iteration,
         sqp,
-        rti: rti_run.as_ref().map(loop_stats),
+        rti,
         ipopt: ipopt_stats,
         sqp_closed_loop: closed_loop_metrics(&sqp_run)?,
         rti_closed_loop: rti_run.as_ref().map(closed_loop_metrics).transpose()?,
         sqp_active: active_fractions(sqp_run.steps.iter().filter(|s| s.success).map(|s| &s.active)),
         rti_active: rti_run.as_ref().map(|r| active_fractions(r.steps.iter().map(|s| &s.active))),
-        sqp_breakdown: sqp_breakdown(&sqp_run),
+        sqp_breakdown,
         rti_breakdown: rti_run.as_ref().map(rti_breakdown),
         ipopt_details,
         sqp_settings: opts.sqp_settings,
@@ -1212,10 +1238,13 @@ impl fmt::Display for BenchResult {
         if let Some(r) = self.ratio_ipopt_over_sqp {
             writeln!(f, "IPOPT / SQP median time: {r:.1}x")?;
         }
+        if let Some(r) = self.ratio_ipopt_over_rti {
+            writeln!(f, "IPOPT / RTI median time: {r:.1}x")?;
+        }
         let b = &self.sqp_breakdown;
-        writeln!(f, "SQP time per solve: kernels {:.3} ms, QP {:.3} ms, line search {:.3} ms, other {:.3} ms; {:.1} QP iterations per SQP iteration", b.kernels_ms, b.qp_ms, b.line_search_ms, b.other_ms, b.qp_iterations_per_sqp_iteration)?;
+        writeln!(f, "SQP time per solve: kernels {:.3} ms, QP {:.3} ms, line search {:.3} ms, other {:.3} ms; {:.1} QP iterations per SQP iteration, {:.1} us per QP iteration", b.kernels_ms, b.qp_ms, b.line_search_ms, b.other_ms, b.qp_iterations_per_sqp_iteration, b.qp_us_per_ipm_iteration)?;
         if let Some(r) = &self.rti_breakdown {
-            writeln!(f, "RTI per step: prepare {:.3} ms, feedback {:.3} ms (median {:.3}), {:.1} QP iterations", r.prepare_ms, r.feedback_ms, r.feedback_median_ms, r.qp_iterations_per_step)?;
+            writeln!(f, "RTI per step: prepare {:.3} ms, feedback {:.3} ms (median {:.3}), {:.1} QP iterations, {:.1} us per QP iteration", r.prepare_ms, r.feedback_ms, r.feedback_median_ms, r.qp_iterations_per_step, r.qp_us_per_ipm_iteration)?;
         }
         writeln!(f, "{:<28} {:>10} {:>10} {:>14} {:>10} {:>10}", "active (spec)", "ellipse", "", "wall+obs2", "thrust", "u,v,r")?;
         writeln!(f, "{:<28} {:>10} {:>10} {:>14} {:>10} {:>10}", "  spec", "66 %", "", "6.5 %", "3.5 %", "0 %")?;
