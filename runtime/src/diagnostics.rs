@@ -301,19 +301,19 @@ pub struct NlpSnapshot {
 impl NlpSnapshot {
     /// Snapshot of `problem` with the settings of `solver` and the guess its last solve
     /// started from (call right after the failing solve).
-    pub fn new<K: OcpKernels>(solver: &SqpSolver<K>, problem: &OcpProblem) -> Self {
+    pub fn new<K: OcpKernels>(solver: &crate::sqp::SqpSolverIn<'_, K>, problem: &crate::sqp::OcpProblemIn<'_>) -> Self {
         let (gx, gu) = solver.last_initial_guess();
         NlpSnapshot {
             model: String::from(problem.model),
             dims: problem.dims.into(),
-            x0: problem.x0.clone(),
-            params: problem.params.clone(),
-            lbx: problem.lbx.clone(),
-            ubx: problem.ubx.clone(),
-            lbu: problem.lbu.clone(),
-            ubu: problem.ubu.clone(),
-            lh: problem.lh.clone(),
-            uh: problem.uh.clone(),
+            x0: problem.x0.to_vec(),
+            params: problem.params.to_vec(),
+            lbx: problem.lbx.to_vec(),
+            ubx: problem.ubx.to_vec(),
+            lbu: problem.lbu.to_vec(),
+            ubu: problem.ubu.to_vec(),
+            lh: problem.lh.to_vec(),
+            uh: problem.uh.to_vec(),
             soft: problem.soft.iter().map(|p| p.map(SoftRow)).collect(),
             guess_x: gx.to_vec(),
             guess_u: gu.to_vec(),
@@ -337,19 +337,35 @@ impl NlpSnapshot {
         if OcpDims::from(self.dims) != info.dims {
             return Err(SqpError::ModelMismatch.into());
         }
-        let p = OcpProblem {
-            model: info.name,
-            dims: info.dims,
-            x0: self.x0.clone(),
-            params: self.params.clone(),
-            lbx: self.lbx.clone(),
-            ubx: self.ubx.clone(),
-            lbu: self.lbu.clone(),
-            ubu: self.ubu.clone(),
-            lh: self.lh.clone(),
-            uh: self.uh.clone(),
-            soft: self.soft.iter().map(|p| p.map(|r| r.0)).collect(),
+        let p = OcpProblem::new(info)?;
+        let d = info.dims;
+        let len = |what: &'static str, got: usize, expected: usize| {
+            if got == expected {
+                Ok(())
+            } else {
+                Err(SqpError::Dimension { what, expected, got })
+            }
         };
+        len("x0", self.x0.len(), d.nx)?;
+        len("parameters", self.params.len(), (d.n + 1) * d.np)?;
+        len("state bounds", self.lbx.len(), (d.n + 1) * d.nx)?;
+        len("state bounds", self.ubx.len(), (d.n + 1) * d.nx)?;
+        len("input bounds", self.lbu.len(), d.n * d.nu)?;
+        len("input bounds", self.ubu.len(), d.n * d.nu)?;
+        len("constraint bounds", self.lh.len(), d.n * d.nh + d.nh_e)?;
+        len("constraint bounds", self.uh.len(), d.n * d.nh + d.nh_e)?;
+        len("soft penalties", self.soft.len(), d.nh + d.nh_e)?;
+        p.x0.copy_from_slice(&self.x0);
+        p.params.copy_from_slice(&self.params);
+        p.lbx.copy_from_slice(&self.lbx);
+        p.ubx.copy_from_slice(&self.ubx);
+        p.lbu.copy_from_slice(&self.lbu);
+        p.ubu.copy_from_slice(&self.ubu);
+        p.lh.copy_from_slice(&self.lh);
+        p.uh.copy_from_slice(&self.uh);
+        for (d, s) in p.soft.iter_mut().zip(&self.soft) {
+            *d = s.map(|r| r.0);
+        }
         p.validate()?;
         Ok(p)
     }

@@ -16,9 +16,16 @@
 //! `solver-gen` crate) implements it from CasADi kernels, and tests implement it by hand.
 //! Data, settings, workspace and report are separate types; the workspace is sized once
 //! from the problem dimensions and nothing allocates inside a solve.
+//!
+//! Features: `std` (default; clock, `std::error::Error`), `alloc` (owned convenience types
+//! and constructors), `serde` (default; serialisable settings, JSON snapshots in
+//! [`diagnostics`]). With `--no-default-features` the crate is `no_std` and needs no
+//! allocator: every solver lives in a block the caller provides (`new_in`), time limits read
+//! a [`sqp::Clock`] the integrator implements.
 #![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
 
+#[cfg(feature = "alloc")]
 extern crate alloc;
 
 pub mod kernel;
@@ -27,8 +34,11 @@ pub mod linalg;
 pub mod math;
 pub mod qp;
 pub mod sqp;
+#[cfg(feature = "serde")]
 pub mod diagnostics;
 
-pub use qp::{OcpQp, QpError, QpSettings, QpSolution, QpSolver, QpStatus};
+#[cfg(feature = "alloc")]
+pub use qp::{OcpQp, QpSolution};
+pub use qp::{QpError, QpSettings, QpSolver, QpSolverIn, QpStatus};
 pub use kernel::{Bound, ConstraintSpec, HessianMode, KernelError, ModelInfo, OcpDims, OcpKernels, SoftPenalty};
-pub use sqp::{OcpProblem, SqpError, SqpReport, SqpSettings, SqpSolver, SqpStatus};
+pub use sqp::{OcpProblem, OcpProblemIn, SqpError, SqpReport, SqpSettings, SqpSolver, SqpSolverIn, SqpStatus};

@@ -86,3 +86,29 @@ fn qp_in_a_caller_block_matches_the_owned_solver() {
         Err(QpError::Memory(MemoryError { .. }))
     ));
 }
+
+/// A clock that advances one second per reading (deterministic, no wall time).
+struct TickClock(core::cell::Cell<f64>);
+
+impl mpc_runtime::sqp::Clock for TickClock {
+    fn now(&self) -> Option<f64> {
+        let t = self.0.get();
+        self.0.set(t + 1.0);
+        Some(t)
+    }
+}
+
+#[test]
+fn max_time_reads_the_integrators_clock_and_no_clock_refuses_it() {
+    let problem = uni::problem_at(0.0, &uni::X0);
+    let settings = SqpSettings { max_time: Some(core::time::Duration::from_millis(2500)), ..SqpSettings::default() };
+    let info = *Unicycle::default().info();
+    let mut block = vec![0u8; SqpSolverIn::<Unicycle>::memory_size(&info, &settings)];
+    let clock = TickClock(core::cell::Cell::new(0.0));
+    let mut solver = SqpSolverIn::new_in_with_clock(Unicycle::default(), settings, &mut block, clock).unwrap();
+    let report = *solver.solve(&problem).unwrap();
+    assert_eq!(report.status, SqpStatus::MaxTime, "{report:?}");
+    assert!(report.timing.total > 0.0);
+    let r = SqpSolverIn::new_in_with_clock(Unicycle::default(), settings, &mut block, mpc_runtime::sqp::NoClock);
+    assert!(matches!(r, Err(SqpError::InvalidSettings(_))), "{r:?}");
+}

@@ -4,12 +4,15 @@
 //! into `[A B]` and `[C D]`, which are contiguous in column-major order: `A` is the first
 //! `nx` columns of `[A B]`), and the interior-point method reads it in place.
 
-use super::{QpError, QpStage};
+use super::QpError;
+#[cfg(feature = "alloc")]
+use super::QpStage;
 use crate::kernel::SoftPenalty;
 use crate::mem::Arena;
 
 /// Data of one stage (see [`QpStage`] for the meaning of each field).
 #[derive(Debug)]
+#[cfg_attr(not(feature = "alloc"), allow(dead_code))]
 pub(crate) struct StageData<'a> {
     pub(crate) nx: usize,
     pub(crate) nu: usize,

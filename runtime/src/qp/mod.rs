@@ -19,10 +19,11 @@
 //!       + lam_ug^T (C x + D u - ug - su) + lam_lg^T (lg - sl - C x - D u)
 //!       + lam_ubx^T (x - ubx) + lam_lbx^T (lbx - x) + (same for u)`.
 
-use alloc::vec;
-use alloc::vec::Vec;
+#[cfg(feature = "alloc")]
+use alloc::{vec, vec::Vec};
 
 /// Data of one stage. At the terminal stage `nu = 0` and `a`, `b`, `bvec` are empty.
+#[cfg(feature = "alloc")]
 #[derive(Debug, Clone, PartialEq)]
 pub struct QpStage {
     /// Number of inputs at this stage (0 at the terminal stage).
@@ -59,6 +60,7 @@ pub struct QpStage {
     pub soft: Vec<Option<crate::kernel::SoftPenalty>>,
 }
 
+#[cfg(feature = "alloc")]
 impl QpStage {
     /// A stage of zeros with infinite bounds.
     pub fn zeros(nx: usize, nu: usize, ng: usize, terminal: bool) -> Self {
@@ -86,6 +88,7 @@ impl QpStage {
 }
 
 /// An optimal-control-structured QP with horizon `N = stages.len() - 1`.
+#[cfg(feature = "alloc")]
 #[derive(Debug, Clone, PartialEq)]
 pub struct OcpQp {
     /// Number of states (the same at every stage).
@@ -96,6 +99,7 @@ pub struct OcpQp {
     pub x0: Vec<f64>,
 }
 
+#[cfg(feature = "alloc")]
 impl OcpQp {
     /// Zero QP with `n` intervals, `nu` inputs per stage and `ng[k]` general rows at stage k.
     pub fn zeros(nx: usize, nu: usize, ng: &[usize]) -> Self {
@@ -110,6 +114,7 @@ impl OcpQp {
 }
 
 /// Primal-dual solution of an [`OcpQp`], laid out stage by stage like the data.
+#[cfg(feature = "alloc")]
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct QpSolution {
     /// States x_0..x_N.
@@ -136,6 +141,7 @@ pub struct QpSolution {
     pub su: Vec<Vec<f64>>,
 }
 
+#[cfg(feature = "alloc")]
 impl QpSolution {
     /// A zero solution shaped for `qp`.
     pub fn for_qp(qp: &OcpQp) -> Self {

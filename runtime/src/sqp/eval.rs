@@ -6,7 +6,7 @@
 use super::error::check_finite;
 use super::report::{insert_violation, ConstraintKind, Violation, WORST_VIOLATIONS};
 use super::workspace::SqpWorkspace;
-use super::{OcpProblem, SqpError};
+use super::{OcpProblemIn, SqpError};
 use crate::kernel::{HessianMode, ModelInfo, OcpKernels, SoftPenalty};
 
 /// `l1 s + 0.5 l2 s^2`.
@@ -60,7 +60,7 @@ macro_rules! kernel_call {
 /// Evaluates values and first derivatives at the iterate and fills the QP except the
 /// Hessians: g, A, B, b = F(x_k, u_k) - x_{k+1}, C, D, shifted bounds, x0 step.
 /// Also stores h, cost, soft penalty and l1 violation of the iterate.
-pub(crate) fn linearize<K: OcpKernels>(kern: &mut K, prob: &OcpProblem, ws: &mut SqpWorkspace<'_>) -> Result<(), SqpError> {
+pub(crate) fn linearize<K: OcpKernels>(kern: &mut K, prob: &OcpProblemIn<'_>, ws: &mut SqpWorkspace<'_>) -> Result<(), SqpError> {
     let lay = ws.lay;
     let (nx, nu, n) = (lay.nx, lay.nu, lay.n);
     let mut cost = 0.0;
@@ -148,7 +148,7 @@ pub(crate) fn linearize<K: OcpKernels>(kern: &mut K, prob: &OcpProblem, ws: &mut
 }
 
 /// Stage Hessians of the Lagrangian with sigma = 1, pi_k and mu = lam_uh - lam_lh.
-pub(crate) fn hessians<K: OcpKernels>(kern: &mut K, mode: HessianMode, prob: &OcpProblem, ws: &mut SqpWorkspace<'_>) -> Result<(), SqpError> {
+pub(crate) fn hessians<K: OcpKernels>(kern: &mut K, mode: HessianMode, prob: &OcpProblemIn<'_>, ws: &mut SqpWorkspace<'_>) -> Result<(), SqpError> {
     let lay = ws.lay;
     for k in 0..=lay.n {
         let hr = lay.h(k);
@@ -193,7 +193,7 @@ fn comp_term(lam: f64, gap: f64) -> f64 {
 
 /// KKT residuals at the linearised iterate with the current multipliers. Uses the QP data
 /// (g, A, B, C, D, b, shifted bounds) filled by [`linearize`].
-pub(crate) fn kkt(prob: &OcpProblem, ws: &mut SqpWorkspace<'_>) -> Residuals {
+pub(crate) fn kkt(prob: &OcpProblemIn<'_>, ws: &mut SqpWorkspace<'_>) -> Residuals {
     let lay = ws.lay;
     let (nx, nu, n) = (lay.nx, lay.nu, lay.n);
     let m = &ws.mult;
@@ -274,7 +274,7 @@ pub(crate) fn kkt(prob: &OcpProblem, ws: &mut SqpWorkspace<'_>) -> Residuals {
 }
 
 /// The largest constraint violations at the linearised iterate, named by model names.
-pub(crate) fn worst_violations(info: &ModelInfo, prob: &OcpProblem, ws: &SqpWorkspace<'_>) -> [Option<Violation>; WORST_VIOLATIONS] {
+pub(crate) fn worst_violations(info: &ModelInfo, prob: &OcpProblemIn<'_>, ws: &SqpWorkspace<'_>) -> [Option<Violation>; WORST_VIOLATIONS] {
     let lay = ws.lay;
     let mut list = [None; WORST_VIOLATIONS];
     let mut push = |kind, name: &'static str, stage, index, amount: f64| {

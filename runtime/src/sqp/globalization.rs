@@ -14,7 +14,7 @@
 use super::eval::{row_terms, soft_penalty};
 use super::settings::{FilterSettings, LineSearchSettings, MAX_FILTER_ENTRIES, MAX_MERIT_MEMORY};
 use super::workspace::SqpWorkspace;
-use super::{OcpProblem, SqpError};
+use super::{OcpProblemIn, SqpError};
 use crate::kernel::OcpKernels;
 
 /// Merit values of the last accepted iterates, for the non-monotone rule.
@@ -67,7 +67,7 @@ pub(crate) fn apply_step(ws: &mut SqpWorkspace<'_>, alpha: f64) {
 
 /// Largest |multiplier| of the hard constraints in the QP solution (the exact-penalty
 /// threshold of `theta`); soft rows are excluded, they are penalised inside `phi`.
-fn max_hard_multiplier(prob: &OcpProblem, ws: &SqpWorkspace<'_>) -> f64 {
+fn max_hard_multiplier(prob: &OcpProblemIn<'_>, ws: &SqpWorkspace<'_>) -> f64 {
     let max_abs = |m: f64, v: &[f64]| v.iter().fold(m, |m, a| m.max(a.abs()));
     let mut m = 0.0_f64;
     for (k, st) in ws.qp_solver.st.iter().enumerate() {
@@ -86,7 +86,7 @@ fn max_hard_multiplier(prob: &OcpProblem, ws: &SqpWorkspace<'_>) -> f64 {
 }
 
 /// `(phi, theta)` at `(ws.x_trial, ws.u_trial)`; `+inf` if any value is non-finite there.
-fn trial_values<K: OcpKernels>(kern: &mut K, prob: &OcpProblem, ws: &mut SqpWorkspace<'_>) -> Result<(f64, f64), SqpError> {
+fn trial_values<K: OcpKernels>(kern: &mut K, prob: &OcpProblemIn<'_>, ws: &mut SqpWorkspace<'_>) -> Result<(f64, f64), SqpError> {
     let lay = ws.lay;
     let (nx, n) = (lay.nx, lay.n);
     let mut f = 0.0;
@@ -168,7 +168,7 @@ fn accept_trial(ws: &mut SqpWorkspace<'_>, alpha: f64) {
 /// `g^T d + P_soft(h + J d) - P_soft(h)` (the soft penalty is convex, so its difference
 /// quotient over the unit step bounds its directional derivative from above). The merit's
 /// derivative adds `-rho theta`: the linearised hard constraints hold at the QP solution.
-fn objective_derivative(prob: &OcpProblem, ws: &SqpWorkspace<'_>) -> f64 {
+fn objective_derivative(prob: &OcpProblemIn<'_>, ws: &SqpWorkspace<'_>) -> f64 {
     let lay = ws.lay;
     let (nx, n) = (lay.nx, lay.n);
     let mut dd = -ws.soft_pen;
@@ -205,7 +205,7 @@ fn objective_derivative(prob: &OcpProblem, ws: &SqpWorkspace<'_>) -> f64 {
 /// success the iterate and the multipliers.
 pub(crate) fn merit_line_search<K: OcpKernels>(
     kern: &mut K,
-    prob: &OcpProblem,
+    prob: &OcpProblemIn<'_>,
     ws: &mut SqpWorkspace<'_>,
     ls: &LineSearchSettings,
     rho: &mut f64,
@@ -298,7 +298,7 @@ impl Filter {
 /// restoration phase: a failed search is reported like a failed merit search).
 pub(crate) fn filter_line_search<K: OcpKernels>(
     kern: &mut K,
-    prob: &OcpProblem,
+    prob: &OcpProblemIn<'_>,
     ws: &mut SqpWorkspace<'_>,
     ls: &LineSearchSettings,
     fs: &FilterSettings,

@@ -47,6 +47,9 @@
 //! ```
 
 mod clock;
+pub use clock::{Clock, DefaultClock, NoClock};
+#[cfg(feature = "std")]
+pub use clock::StdClock;
 mod error;
 mod eval;
 mod globalization;
@@ -56,11 +59,12 @@ mod settings;
 mod workspace;
 
 pub use error::SqpError;
-pub use problem::{validate_model, OcpProblem};
+pub use problem::{validate_model, OcpProblem, OcpProblemIn};
 pub use report::{ConstraintKind, IterationRecord, SqpReport, SqpStatus, SqpTiming, Violation, WORST_VIOLATIONS};
 pub use settings::{FilterSettings, Globalization, LineSearchSettings, SqpMode, SqpSettings, MAX_FILTER_ENTRIES, MAX_MERIT_MEMORY, QP_TOL_FRACTION};
 pub use workspace::{Multipliers, SqpWorkspace};
 
+#[cfg(feature = "serde")]
 pub(crate) use settings::QpSettingsDef;
 
 use crate::kernel::{HessianMode, ModelInfo, OcpKernels};
@@ -77,8 +81,10 @@ use globalization::LineSearch;
 /// ([`SqpSolver::new`], the owned convenience).
 /// Nothing allocates in `solve`, `prepare`, `feedback`, `rti_step` or `shift`.
 #[derive(Debug)]
-pub struct SqpSolverIn<'a, K: OcpKernels> {
+pub struct SqpSolverIn<'a, K: OcpKernels, C: Clock = DefaultClock> {
     kernels: K,
+    /// Clock of `max_time` and the timing report.
+    clock: C,
     info: ModelInfo,
     settings: SqpSettings,
     ws: SqpWorkspace<'a>,
@@ -107,24 +113,33 @@ pub struct SqpSolverIn<'a, K: OcpKernels> {
 }
 
 /// An [`SqpSolverIn`] in its own heap block.
-pub type SqpSolver<K> = SqpSolverIn<'static, K>;
+pub type SqpSolver<K> = SqpSolverIn<'static, K, DefaultClock>;
 
 #[cfg(feature = "alloc")]
-impl<K: OcpKernels> SqpSolverIn<'static, K> {
+impl<K: OcpKernels> SqpSolverIn<'static, K, DefaultClock> {
     /// Validates the settings and the model description, and places the solver in its own
     /// heap block of [`memory_size`](SqpSolverIn::memory_size) bytes.
     pub fn new(kernels: K, settings: SqpSettings) -> Result<Self, SqpError> {
         let info = *kernels.info();
         validate_model(&info)?;
-        Self::check_settings(&info, &settings)?;
+        Self::check_settings(&info, &settings, &DefaultClock::default())?;
         let (owned, block) = crate::mem::OwnedBlock::new(Self::memory_size(&info, &settings));
-        let mut solver = Self::place(kernels, settings, block)?;
+        let mut solver = Self::place(kernels, settings, block, DefaultClock::default())?;
         solver._owned = Some(owned);
         Ok(solver)
     }
 }
 
-impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
+impl<'a, K: OcpKernels> SqpSolverIn<'a, K, DefaultClock> {
+    /// Validates the settings and the model description, and places every buffer of the
+    /// solver in `block` (at least [`memory_size`](Self::memory_size) bytes, any alignment).
+    /// The clock is the [`DefaultClock`] (`std::time` with `std`; none without).
+    pub fn new_in(kernels: K, settings: SqpSettings, block: &'a mut [u8]) -> Result<Self, SqpError> {
+        Self::new_in_with_clock(kernels, settings, block, DefaultClock::default())
+    }
+}
+
+impl<'a, K: OcpKernels, C: Clock> SqpSolverIn<'a, K, C> {
     /// Bytes of the memory block a solver for `info`'s model with `settings` needs (any
     /// alignment of the block): from the dimensions and `settings.max_iter` (iteration log).
     pub fn memory_size(info: &ModelInfo, settings: &SqpSettings) -> usize {
@@ -134,16 +149,16 @@ impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
         a.used()
     }
 
-    /// Validates the settings and the model description, and places every buffer of the
-    /// solver in `block` (at least [`memory_size`](Self::memory_size) bytes, any alignment).
-    pub fn new_in(kernels: K, settings: SqpSettings, block: &'a mut [u8]) -> Result<Self, SqpError> {
+
+    /// [`new_in`](Self::new_in) with the integrator's clock (for `max_time` and timing).
+    pub fn new_in_with_clock(kernels: K, settings: SqpSettings, block: &'a mut [u8], clock: C) -> Result<Self, SqpError> {
         let info = *kernels.info();
         validate_model(&info)?;
-        Self::check_settings(&info, &settings)?;
-        Self::place(kernels, settings, block)
+        Self::check_settings(&info, &settings, &clock)?;
+        Self::place(kernels, settings, block, clock)
     }
 
-    fn place(kernels: K, settings: SqpSettings, block: &'a mut [u8]) -> Result<Self, SqpError> {
+    fn place(kernels: K, settings: SqpSettings, block: &'a mut [u8], clock: C) -> Result<Self, SqpError> {
         let info = *kernels.info();
         let required = Self::memory_size(&info, &settings);
         if block.len() < required {
@@ -157,6 +172,7 @@ impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
         a.finish().map_err(SqpError::Memory)?;
         Ok(SqpSolverIn {
             kernels,
+            clock,
             info,
             settings,
             ws,
@@ -183,8 +199,11 @@ impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
         }
     }
 
-    fn check_settings(info: &ModelInfo, s: &SqpSettings) -> Result<(), SqpError> {
+    fn check_settings(info: &ModelInfo, s: &SqpSettings, clock: &C) -> Result<(), SqpError> {
         s.validate()?;
+        if s.max_time.is_some() && clock.now().is_none() {
+            return Err(SqpError::InvalidSettings("max_time needs a clock (std, or new_in_with_clock)"));
+        }
         if s.hessian == HessianMode::GaussNewton && !info.has_gauss_newton {
             return Err(SqpError::Unsupported("Gauss-Newton Hessian: the model declares no least-squares residual"));
         }
@@ -201,7 +220,7 @@ impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
     }
     /// Replaces the settings (validated; the QP solver is reconfigured without reallocating).
     pub fn set_settings(&mut self, settings: SqpSettings) -> Result<(), SqpError> {
-        Self::check_settings(&self.info, &settings)?;
+        Self::check_settings(&self.info, &settings, &self.clock)?;
         self.ws.qp_solver.set_settings(settings.effective_qp_settings(&self.info.dims))?;
         self.settings = settings;
         Ok(())
@@ -295,7 +314,7 @@ impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
 
     /// Sets the guess of the next solve to the simulation from `problem.x0()` with the
     /// constant input `u` (length nu), and zeroes the multipliers.
-    pub fn set_initial_guess_rollout(&mut self, problem: &OcpProblem, u: &[f64]) -> Result<(), SqpError> {
+    pub fn set_initial_guess_rollout(&mut self, problem: &OcpProblemIn<'_>, u: &[f64]) -> Result<(), SqpError> {
         self.check_problem(problem)?;
         let lay = self.ws.lay;
         check_len("rollout input", u.len(), lay.nu)?;
@@ -352,7 +371,7 @@ impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
         self.prepared = false;
     }
 
-    fn check_problem(&self, problem: &OcpProblem) -> Result<(), SqpError> {
+    fn check_problem(&self, problem: &OcpProblemIn<'_>) -> Result<(), SqpError> {
         if problem.dims != self.info.dims {
             return Err(SqpError::ModelMismatch);
         }
@@ -361,7 +380,7 @@ impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
 
     /// Chooses the starting point of a solve: a pending guess, the previous solution (warm
     /// start) or the default (x_k = x̂_0, u_k = 0 clipped to the bounds, zero multipliers).
-    fn begin(&mut self, problem: &OcpProblem) {
+    fn begin(&mut self, problem: &OcpProblemIn<'_>) {
         let lay = self.ws.lay;
         let keep = self.guess_pending || (self.settings.warm_start && self.initialized);
         if !keep {
@@ -401,7 +420,7 @@ impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
     /// Solves the QP in the workspace (a second time with the fallback regularisation if the
     /// first attempt fails); `Some(status)` when the SQP must stop.
     fn solve_qp(&mut self) -> Result<Option<SqpStatus>, SqpError> {
-        let t = Stopwatch::start();
+        let t = Stopwatch::start(&self.clock);
         if self.settings.qp.warm_start {
             self.ws.load_qp_warm_start();
         }
@@ -419,7 +438,7 @@ impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
             self.report.qp_fallbacks += 1;
             self.report.qp_iterations += first_attempt;
         }
-        self.report.timing.qp += t.seconds();
+        self.report.timing.qp += t.seconds(&self.clock);
         self.last_qp_fallback = fell_back;
         let qp_rep = qp_rep?;
         self.report.qp_iterations += qp_rep.iterations;
@@ -448,20 +467,20 @@ impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
     /// Hard failures (non-finite kernel output, kernel error, dimension mismatch) are `Err`
     /// and leave the iterate as it was; non-convergence is the report's status, with the
     /// last iterate available through the accessors.
-    pub fn solve(&mut self, problem: &OcpProblem) -> Result<&SqpReport, SqpError> {
+    pub fn solve(&mut self, problem: &OcpProblemIn<'_>) -> Result<&SqpReport, SqpError> {
         if self.settings.mode == SqpMode::RealTimeIteration {
             return self.rti_step(problem);
         }
         self.check_problem(problem)?;
-        let total = Stopwatch::start();
+        let total = Stopwatch::start(&self.clock);
         self.begin(problem);
         let mode = self.settings.hessian;
         let mut iter = 0;
         let status = loop {
-            let t = Stopwatch::start();
+            let t = Stopwatch::start(&self.clock);
             eval::linearize(&mut self.kernels, problem, &mut self.ws)?;
             let res = eval::kkt(problem, &mut self.ws);
-            self.report.timing.kernels += t.seconds();
+            self.report.timing.kernels += t.seconds(&self.clock);
             self.store_residuals(res);
             if self.log_len < self.log.len() {
                 self.log[self.log_len] = IterationRecord {
@@ -483,13 +502,13 @@ impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
                 break SqpStatus::MaxIterations;
             }
             if let Some(limit) = self.settings.max_time {
-                if total.seconds() >= limit.as_secs_f64() {
+                if total.seconds(&self.clock) >= limit.as_secs_f64() {
                     break SqpStatus::MaxTime;
                 }
             }
-            let t = Stopwatch::start();
+            let t = Stopwatch::start(&self.clock);
             eval::hessians(&mut self.kernels, mode, problem, &mut self.ws)?;
-            self.report.timing.kernels += t.seconds();
+            self.report.timing.kernels += t.seconds(&self.clock);
             if let Some(stop) = self.solve_qp()? {
                 break stop;
             }
@@ -502,13 +521,13 @@ impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
                     }
                 }
                 Globalization::MeritLineSearch | Globalization::Filter => {
-                    let t = Stopwatch::start();
+                    let t = Stopwatch::start(&self.clock);
                     let ls = if self.settings.globalization == Globalization::Filter {
                         globalization::filter_line_search(&mut self.kernels, problem, &mut self.ws, &self.settings.line_search, &self.settings.filter, &mut self.filter)
                     } else {
                         globalization::merit_line_search(&mut self.kernels, problem, &mut self.ws, &self.settings.line_search, &mut self.rho, &mut self.merit_history)
                     };
-                    self.report.timing.line_search += t.seconds();
+                    self.report.timing.line_search += t.seconds(&self.clock);
                     self.report.merit_penalty = self.rho;
                     let ls = ls?;
                     let merit_penalty = if self.settings.globalization == Globalization::Filter { 0.0 } else { self.rho };
@@ -532,11 +551,11 @@ impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
             iter += 1;
         };
         self.finish(problem, status, iter);
-        self.report.timing.total = total.seconds();
+        self.report.timing.total = total.seconds(&self.clock);
         Ok(&self.report)
     }
 
-    fn finish(&mut self, problem: &OcpProblem, status: SqpStatus, iterations: usize) {
+    fn finish(&mut self, problem: &OcpProblemIn<'_>, status: SqpStatus, iterations: usize) {
         self.report.status = status;
         self.report.iterations = iterations;
         self.report.worst_violations = if status == SqpStatus::Converged {
@@ -548,9 +567,9 @@ impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
 
     /// RTI preparation: linearises at the current guess and builds the QP (everything that
     /// does not need the measured state). The report holds the residuals of the guess.
-    pub fn prepare(&mut self, problem: &OcpProblem) -> Result<&SqpReport, SqpError> {
+    pub fn prepare(&mut self, problem: &OcpProblemIn<'_>) -> Result<&SqpReport, SqpError> {
         self.check_problem(problem)?;
-        let t = Stopwatch::start();
+        let t = Stopwatch::start(&self.clock);
         self.begin(problem);
         self.prepared = false;
         eval::linearize(&mut self.kernels, problem, &mut self.ws)?;
@@ -559,7 +578,7 @@ impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
         self.store_residuals(res);
         self.report.worst_violations = eval::worst_violations(&self.info, problem, &self.ws);
         self.prepared = true;
-        let dt = t.seconds();
+        let dt = t.seconds(&self.clock);
         self.report.timing.kernels = dt;
         self.report.timing.prepare = dt;
         self.report.timing.total = dt;
@@ -574,7 +593,7 @@ impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
         if !self.prepared {
             return Err(SqpError::NotPrepared);
         }
-        let t = Stopwatch::start();
+        let t = Stopwatch::start(&self.clock);
         for ((d, m), x) in self.ws.qp_solver.x0.iter_mut().zip(x0).zip(self.ws.x.iter()) {
             *d = m - x;
         }
@@ -591,7 +610,7 @@ impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
             Some(s) => s,
         };
         self.report.status = status;
-        let dt = t.seconds();
+        let dt = t.seconds(&self.clock);
         self.report.timing.feedback = dt;
         self.report.timing.total = self.report.timing.prepare + dt;
         Ok(&self.report)
@@ -599,7 +618,7 @@ impl<'a, K: OcpKernels> SqpSolverIn<'a, K> {
 
     /// One real-time iteration: [`prepare`](Self::prepare) then
     /// [`feedback`](Self::feedback) with `problem.x0()`.
-    pub fn rti_step(&mut self, problem: &OcpProblem) -> Result<&SqpReport, SqpError> {
+    pub fn rti_step(&mut self, problem: &OcpProblemIn<'_>) -> Result<&SqpReport, SqpError> {
         self.prepare(problem)?;
         self.feedback(&problem.x0)
     }

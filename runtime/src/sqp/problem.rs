@@ -1,11 +1,9 @@
 //! Problem data of one solve: measured state, per-stage parameters, bounds, soft penalties.
 
-use alloc::vec;
-use alloc::vec::Vec;
-
 use super::error::{check_finite, check_len};
 use super::SqpError;
 use crate::kernel::{ConstraintSpec, ModelInfo, OcpDims, SoftPenalty};
+use crate::mem::Arena;
 
 /// Run-time data of the optimal control problem, initialised from a model's defaults.
 ///
@@ -13,21 +11,75 @@ use crate::kernel::{ConstraintSpec, ModelInfo, OcpDims, SoftPenalty};
 /// constraint bounds of `h` on `0..N` and of `h_N` on stage `N`. State bounds at stage 0 are
 /// ignored (x_0 is fixed to the measured state). All setters check lengths and numbers, so a
 /// constructed problem is always valid: parameters and x0 finite, bounds not NaN, lb <= ub.
-#[derive(Debug, Clone, PartialEq)]
-pub struct OcpProblem {
+///
+/// Its data live in one memory block: a caller's ([`OcpProblemIn::new_in`], sized by
+/// [`OcpProblemIn::memory_size`]) or its own heap block ([`OcpProblem::new`]).
+#[derive(Debug)]
+pub struct OcpProblemIn<'a> {
     pub(crate) model: &'static str,
     pub(crate) dims: OcpDims,
-    pub(crate) x0: Vec<f64>,
-    pub(crate) params: Vec<f64>,
-    pub(crate) lbx: Vec<f64>,
-    pub(crate) ubx: Vec<f64>,
-    pub(crate) lbu: Vec<f64>,
-    pub(crate) ubu: Vec<f64>,
+    pub(crate) x0: &'a mut [f64],
+    pub(crate) params: &'a mut [f64],
+    pub(crate) lbx: &'a mut [f64],
+    pub(crate) ubx: &'a mut [f64],
+    pub(crate) lbu: &'a mut [f64],
+    pub(crate) ubu: &'a mut [f64],
     /// Bounds of h on stages 0..N (nh each), then of h_N (nh_e).
-    pub(crate) lh: Vec<f64>,
-    pub(crate) uh: Vec<f64>,
+    pub(crate) lh: &'a mut [f64],
+    pub(crate) uh: &'a mut [f64],
     /// Soft penalties: nh stage rows, then nh_e terminal rows.
-    pub(crate) soft: Vec<Option<SoftPenalty>>,
+    pub(crate) soft: &'a mut [Option<SoftPenalty>],
+    /// The heap block of an owned problem (`None` in a caller's block); freed last.
+    #[cfg(feature = "alloc")]
+    _owned: Option<crate::mem::OwnedBlock>,
+}
+
+/// An [`OcpProblemIn`] in its own heap block.
+pub type OcpProblem = OcpProblemIn<'static>;
+
+impl PartialEq for OcpProblemIn<'_> {
+    fn eq(&self, o: &Self) -> bool {
+        self.model == o.model
+            && self.dims == o.dims
+            && self.x0 == o.x0
+            && self.params == o.params
+            && self.lbx == o.lbx
+            && self.ubx == o.ubx
+            && self.lbu == o.lbu
+            && self.ubu == o.ubu
+            && self.lh == o.lh
+            && self.uh == o.uh
+            && self.soft == o.soft
+    }
+}
+
+#[cfg(feature = "alloc")]
+impl Clone for OcpProblemIn<'static> {
+    fn clone(&self) -> Self {
+        let d = self.dims;
+        let (owned, block) = crate::mem::OwnedBlock::new(Self::size(d));
+        let mut p = Self::carve(&mut Arena::new(block), self.model, d);
+        p._owned = Some(owned);
+        p.copy_from(self);
+        p
+    }
+}
+
+#[cfg(feature = "alloc")]
+impl OcpProblemIn<'static> {
+    /// Problem with the model's default parameters and bounds, and `x0 = 0`, in its own
+    /// heap block.
+    ///
+    /// Bounds and constraint rows apply only on their `first_stage..=last_stage`; elsewhere
+    /// they are infinite. Fails if the model description is inconsistent.
+    pub fn new(info: &ModelInfo) -> Result<Self, SqpError> {
+        validate_model(info)?;
+        let (owned, block) = crate::mem::OwnedBlock::new(Self::size(info.dims));
+        let mut p = Self::carve(&mut Arena::new(block), info.name, info.dims);
+        p._owned = Some(owned);
+        p.set_defaults(info);
+        Ok(p)
+    }
 }
 
 fn check_bound_pair(what: &'static str, stage: usize, lb: &[f64], ub: &[f64]) -> Result<(), SqpError> {
@@ -48,37 +100,88 @@ fn check_soft(p: &Option<SoftPenalty>) -> Result<(), SqpError> {
     Ok(())
 }
 
-impl OcpProblem {
-    /// Problem with the model's default parameters and bounds, and `x0 = 0`.
-    ///
-    /// Bounds and constraint rows apply only on their `first_stage..=last_stage`; elsewhere
-    /// they are infinite. Fails if the model description is inconsistent.
-    pub fn new(info: &ModelInfo) -> Result<Self, SqpError> {
+impl<'a> OcpProblemIn<'a> {
+    fn carve(a: &mut Arena<'a>, model: &'static str, d: OcpDims) -> Self {
+        let n = d.n;
+        OcpProblemIn {
+            model,
+            dims: d,
+            x0: a.zeros(d.nx),
+            params: a.zeros((n + 1) * d.np),
+            lbx: a.slice((n + 1) * d.nx, f64::NEG_INFINITY),
+            ubx: a.slice((n + 1) * d.nx, f64::INFINITY),
+            lbu: a.slice(n * d.nu, f64::NEG_INFINITY),
+            ubu: a.slice(n * d.nu, f64::INFINITY),
+            lh: a.slice(n * d.nh + d.nh_e, f64::NEG_INFINITY),
+            uh: a.slice(n * d.nh + d.nh_e, f64::INFINITY),
+            soft: a.slice(d.nh + d.nh_e, None),
+            #[cfg(feature = "alloc")]
+            _owned: None,
+        }
+    }
+
+    fn size(d: OcpDims) -> usize {
+        let mut a = Arena::counting();
+        let _ = Self::carve(&mut a, "", d);
+        a.used()
+    }
+
+    /// Bytes of the memory block a problem for `info`'s model needs (any alignment).
+    pub fn memory_size(info: &ModelInfo) -> usize {
+        Self::size(info.dims)
+    }
+
+    /// The problem of [`OcpProblem::new`] with its data in `block` (at least
+    /// [`memory_size`](Self::memory_size) bytes).
+    pub fn new_in(info: &ModelInfo, block: &'a mut [u8]) -> Result<Self, SqpError> {
+        validate_model(info)?;
+        let required = Self::size(info.dims);
+        if block.len() < required {
+            return Err(SqpError::Memory(crate::mem::MemoryError { required, given: block.len() }));
+        }
+        let mut a = Arena::new(block);
+        let mut p = Self::carve(&mut a, info.name, info.dims);
+        a.finish().map_err(SqpError::Memory)?;
+        p.set_defaults(info);
+        Ok(p)
+    }
+
+    /// Copies every datum of `other` (same model).
+    #[cfg(feature = "alloc")]
+    pub(crate) fn copy_from(&mut self, o: &OcpProblemIn<'_>) {
+        self.x0.copy_from_slice(o.x0);
+        self.params.copy_from_slice(o.params);
+        self.lbx.copy_from_slice(o.lbx);
+        self.ubx.copy_from_slice(o.ubx);
+        self.lbu.copy_from_slice(o.lbu);
+        self.ubu.copy_from_slice(o.ubu);
+        self.lh.copy_from_slice(o.lh);
+        self.uh.copy_from_slice(o.uh);
+        self.soft.copy_from_slice(o.soft);
+    }
+
+    fn set_defaults(&mut self, info: &ModelInfo) {
         let d = info.dims;
         let n = d.n;
-        validate_model(info)?;
-        let mut params = vec![0.0; (n + 1) * d.np];
+        let params = &mut *self.params;
         for k in 0..=n {
             params[k * d.np..(k + 1) * d.np].copy_from_slice(info.param_defaults);
         }
-        let mut lbx = vec![f64::NEG_INFINITY; (n + 1) * d.nx];
-        let mut ubx = vec![f64::INFINITY; (n + 1) * d.nx];
+        let (lbx, ubx) = (&mut *self.lbx, &mut *self.ubx);
         for b in info.state_bounds {
             for k in b.first_stage..=b.last_stage.min(n) {
                 lbx[k * d.nx + b.index] = b.lb;
                 ubx[k * d.nx + b.index] = b.ub;
             }
         }
-        let mut lbu = vec![f64::NEG_INFINITY; n * d.nu];
-        let mut ubu = vec![f64::INFINITY; n * d.nu];
+        let (lbu, ubu) = (&mut *self.lbu, &mut *self.ubu);
         for b in info.input_bounds {
             for k in b.first_stage..=b.last_stage.min(n.saturating_sub(1)) {
                 lbu[k * d.nu + b.index] = b.lb;
                 ubu[k * d.nu + b.index] = b.ub;
             }
         }
-        let mut lh = vec![f64::NEG_INFINITY; n * d.nh + d.nh_e];
-        let mut uh = vec![f64::INFINITY; n * d.nh + d.nh_e];
+        let (lh, uh) = (&mut *self.lh, &mut *self.uh);
         let fill = |spec: &ConstraintSpec, k: usize| spec.first_stage <= k && k <= spec.last_stage;
         for (i, spec) in info.stage_constraints.iter().enumerate() {
             for k in 0..n {
@@ -94,8 +197,9 @@ impl OcpProblem {
                 uh[n * d.nh + i] = spec.ub;
             }
         }
-        let soft = info.stage_constraints.iter().chain(info.terminal_constraints).map(|c| c.soft).collect();
-        Ok(OcpProblem { model: info.name, dims: d, x0: vec![0.0; d.nx], params, lbx, ubx, lbu, ubu, lh, uh, soft })
+        for (dst, c) in self.soft.iter_mut().zip(info.stage_constraints.iter().chain(info.terminal_constraints)) {
+            *dst = c.soft;
+        }
     }
 
     /// Dimensions.
@@ -277,7 +381,7 @@ impl OcpProblem {
                 check_bound_pair("input bounds", k, l, u)?;
             }
         }
-        for s in &self.soft {
+        for s in self.soft.iter() {
             check_soft(s)?;
         }
         Ok(())

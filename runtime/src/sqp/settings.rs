@@ -2,6 +2,7 @@
 
 use core::time::Duration;
 
+#[cfg(feature = "serde")]
 use serde::{Deserialize, Serialize};
 
 use super::SqpError;
@@ -9,7 +10,8 @@ use crate::kernel::{HessianMode, OcpDims};
 use crate::qp::{QpIterationSettings, QpSettings, Regularization};
 
 /// How far each call to `solve` iterates.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(Serialize, Deserialize))]
 pub enum SqpMode {
     /// Iterate until the KKT tolerances are met (or a limit is hit).
     #[default]
@@ -20,7 +22,8 @@ pub enum SqpMode {
 }
 
 /// How a QP step is turned into the next iterate.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(Serialize, Deserialize))]
 pub enum Globalization {
     /// Backtracking on the l1 exact-penalty merit function with an Armijo condition.
     #[default]
@@ -37,7 +40,8 @@ pub enum Globalization {
 
 /// Parameters of the filter line search ([`Globalization::Filter`]); the step reduction,
 /// Armijo fraction and smallest step are those of [`LineSearchSettings`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(Serialize, Deserialize))]
 pub struct FilterSettings {
     /// Required relative reduction of the violation theta, in (0, 1) (IPOPT `gamma_theta`).
     pub gamma_theta: f64,
@@ -65,7 +69,8 @@ impl Default for FilterSettings {
 pub const MAX_FILTER_ENTRIES: usize = 32;
 
 /// Parameters of the merit line search.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(Serialize, Deserialize))]
 pub struct LineSearchSettings {
     /// Armijo sufficient-decrease fraction, in (0, 0.5).
     pub armijo: f64,
@@ -97,12 +102,13 @@ impl Default for LineSearchSettings {
 }
 
 /// Settings of the SQP solver.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(Serialize, Deserialize))]
 pub struct SqpSettings {
     /// Converged SQP or real-time iteration.
     pub mode: SqpMode,
     /// Exact Hessian of the Lagrangian or Gauss-Newton.
-    #[serde(with = "HessianModeDef")]
+    #[cfg_attr(feature = "serde", serde(with = "HessianModeDef"))]
     pub hessian: HessianMode,
     /// Line search or full steps.
     pub globalization: Globalization,
@@ -116,7 +122,7 @@ pub struct SqpSettings {
     /// Default `Reduced`: the exact Hessian is kept where the reduced Hessian is positive
     /// definite, which keeps exact-Hessian SQP quadratically convergent with active nonlinear
     /// constraints (Mirror: 29 iterations mean on canal-bench-v1, Reduced: 3.2).
-    #[serde(with = "RegularizationDef")]
+    #[cfg_attr(feature = "serde", serde(with = "RegularizationDef"))]
     pub regularization: Regularization,
     /// Eigenvalue floor / Levenberg weight / reduced-Hessian pivot floor of `regularization`
     /// (and of `fallback_regularization`).
@@ -124,7 +130,7 @@ pub struct SqpSettings {
     /// Regularisation of a second attempt when the QP with `regularization` fails
     /// (iteration limit or numerical failure, e.g. a non-convex QP): the same QP is solved
     /// once more with this one. Equal to `regularization`: no second attempt.
-    #[serde(with = "RegularizationDef")]
+    #[cfg_attr(feature = "serde", serde(with = "RegularizationDef"))]
     pub fallback_regularization: Regularization,
     /// Maximum number of SQP iterations (QP solves) per `solve` in converged mode.
     pub max_iter: usize,
@@ -146,7 +152,7 @@ pub struct SqpSettings {
     /// SQP's: see [`SqpSettings::effective_qp_settings`]). With
     /// `qp.warm_start` the SQP starts each QP from a zero step and the current NLP
     /// multipliers (shifted ones after `shift`), its best prediction of the QP's solution.
-    #[serde(with = "QpIterationSettingsDef")]
+    #[cfg_attr(feature = "serde", serde(with = "QpIterationSettingsDef"))]
     pub qp: QpIterationSettings,
 }
 
@@ -235,9 +241,6 @@ impl SqpSettings {
             if t.is_zero() {
                 return Err(SqpError::InvalidSettings("max_time must be > 0"));
             }
-            if !cfg!(feature = "std") {
-                return Err(SqpError::InvalidSettings("max_time needs the `std` feature (no clock without it)"));
-            }
         }
         Ok(())
     }
@@ -276,6 +279,7 @@ impl SqpSettings {
 // serde mirrors of the foreign (kernel / QP) settings types, so settings round-trip through
 // JSON snapshots without the QP module depending on serde.
 
+#[cfg(feature = "serde")]
 #[derive(Serialize, Deserialize)]
 #[serde(remote = "HessianMode")]
 pub(crate) enum HessianModeDef {
@@ -283,6 +287,7 @@ pub(crate) enum HessianModeDef {
     GaussNewton,
 }
 
+#[cfg(feature = "serde")]
 #[derive(Serialize, Deserialize)]
 #[serde(remote = "Regularization")]
 pub(crate) enum RegularizationDef {
@@ -293,6 +298,7 @@ pub(crate) enum RegularizationDef {
     Reduced,
 }
 
+#[cfg(feature = "serde")]
 #[derive(Serialize, Deserialize)]
 #[serde(remote = "QpIterationSettings")]
 pub(crate) struct QpIterationSettingsDef {
@@ -306,6 +312,7 @@ pub(crate) struct QpIterationSettingsDef {
     polish: bool,
 }
 
+#[cfg(feature = "serde")]
 #[derive(Serialize, Deserialize)]
 #[serde(remote = "QpSettings")]
 pub(crate) struct QpSettingsDef {
