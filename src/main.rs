@@ -179,12 +179,13 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             }
         }
         Command::Export { model, out } => {
-            let request = solver_gen::export::ExportRequest::new(
+            let mut request = solver_gen::export::ExportRequest::new(
                 &model,
                 ra_mpcc::generated_dir_of(&model).unwrap_or(ra_mpcc::solvers::GENERATED_DIR),
                 concat!(env!("CARGO_MANIFEST_DIR"), "/runtime"),
                 &out,
             );
+            request.example = export_example(&model);
             let s = solver_gen::export::export_model(&request)?;
             println!(
                 "exported {} ({}) to {}\n  header {}\n  library {} ({:.1} MB), solver memory block {} bytes\n  link with: {}\n  build the example: make -C {} run",
@@ -226,3 +227,15 @@ fn table_one(r: &eval::SuiteReport) -> String {
     }
     s
 }
+
+/// The application's example program for an exported model (the exporter itself is generic):
+/// canal-bench-v1 gets the first snapshot of its benchmark.
+fn export_example(model: &str) -> Option<solver_gen::export::ExampleProgram> {
+    matches!(model, "canal-bench-v1" | "canal_bench_v1").then(|| solver_gen::export::ExampleProgram {
+        template: CANAL_BENCH_EXAMPLE.to_string(),
+        description: "solves the first canal-bench-v1 snapshot and prints status, iterations, objective, u_0".into(),
+    })
+}
+
+/// `example.c` of the canal-bench-v1 export.
+const CANAL_BENCH_EXAMPLE: &str = include_str!("export_examples/canal_bench_v1.c");

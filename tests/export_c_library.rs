@@ -9,7 +9,7 @@ use std::process::Command;
 
 use mpc_runtime::sqp::{OcpProblem, SqpSettings, SqpSolver, SqpStatus};
 use canal_bench::solvers::canal_bench_v1 as bench;
-use solver_gen::export::{export_model, ExportRequest, ExportSummary};
+use solver_gen::export::{export_model, ExampleProgram, ExportRequest, ExportSummary};
 
 /// Agreement required between the C library and the Rust solve (same code, same kernels:
 /// any difference beyond rounding would be a bug in the export).
@@ -25,7 +25,12 @@ fn repo() -> PathBuf {
 fn export_and_copy(dest: &Path) -> ExportSummary {
     let export_tmp = tempfile::tempdir().expect("temp dir");
     let out = export_tmp.path().join("canal_bench_v1_export");
-    let req = ExportRequest::new("canal-bench-v1", canal_bench::solvers::GENERATED_DIR, repo().join("runtime"), &out);
+    let mut req = ExportRequest::new("canal-bench-v1", canal_bench::solvers::GENERATED_DIR, repo().join("runtime"), &out);
+    // the application's example (the exporter is generic), as the CLI passes it
+    req.example = Some(ExampleProgram {
+        template: include_str!("../src/export_examples/canal_bench_v1.c").to_string(),
+        description: "solves the first canal-bench-v1 snapshot".into(),
+    });
     let summary = export_model(&req).unwrap_or_else(|e| panic!("export failed: {e}"));
     assert_eq!(summary.model, "canal_bench_v1");
     assert!(summary.memory_size > 0);
@@ -166,6 +171,7 @@ static int failures = 0;
 /* +1: room to start the block at an odd address */
 static unsigned char block_a[CANAL_BENCH_V1_MEMORY_SIZE + 1];
 static unsigned char block_b[CANAL_BENCH_V1_MEMORY_SIZE];
+static unsigned char block_copy[CANAL_BENCH_V1_MEMORY_SIZE + 1];
 static double fake_solver[64];
 
 static int snapshot(canal_bench_v1_solver *s) {
@@ -206,6 +212,7 @@ int main(void) {
     const size_t size = canal_bench_v1_memory_size();
     EXPECT("memory_size equals the header constant", size, CANAL_BENCH_V1_MEMORY_SIZE);
     canal_bench_v1_solver *s = (canal_bench_v1_solver *)1;
+    const size_t heap_at_start = canal_bench_v1_heap_allocations();
 
     /* creation errors */
     EXPECT("create: block one byte too small", canal_bench_v1_create(block_a, size - 1, &s), CANAL_BENCH_V1_MEMORY_TOO_SMALL);
@@ -218,6 +225,7 @@ int main(void) {
     EXPECT("memory_used", canal_bench_v1_memory_used(s, &used), CANAL_BENCH_V1_OK);
     EXPECT("memory_used <= memory_size", used <= size, 1);
     const size_t heap_before = canal_bench_v1_heap_allocations();
+    EXPECT("create allocated nothing", heap_before, heap_at_start);
 
     /* bad inputs are reported and change nothing */
     double x0[CANAL_BENCH_V1_NX] = {0.0, -1.5, 0.0, NAN, 0.0, 0.0, 0.0};
@@ -283,6 +291,25 @@ int main(void) {
     double u2[CANAL_BENCH_V1_NU];
     canal_bench_v1_get_u(s2, 0, u2, CANAL_BENCH_V1_NU);
     EXPECT("second solver: same u0", memcmp(u, u2, sizeof u) == 0, 1);
+
+    /* a copy of a block is refused, not used (the solver points into its own block) */
+    memcpy(block_copy, block_a, sizeof block_copy);
+    canal_bench_v1_solver *copied = (canal_bench_v1_solver *)(block_copy + ((unsigned char *)s - block_a));
+    EXPECT("copied block: solve refused", canal_bench_v1_solve(copied, &status), CANAL_BENCH_V1_INVALID_SOLVER);
+    EXPECT("copied block: get_u refused", canal_bench_v1_get_u(copied, 0, u2, CANAL_BENCH_V1_NU), CANAL_BENCH_V1_INVALID_SOLVER);
+
+    /* a solve that fails with an error: the report says so, the iterate is the previous one */
+    /* an obstacle 1e300 m away: its squared distance overflows inside the kernels */
+    EXPECT("second solver: far obstacle", canal_bench_v1_set_param(s2, CANAL_BENCH_V1_ALL_STAGES, CANAL_BENCH_V1_P_OBS_X, 1e300), CANAL_BENCH_V1_OK);
+    int failed_status = -1;
+    int failed_rc = canal_bench_v1_solve(s2, &failed_status);
+    EXPECT("failed solve returns an error code", failed_rc != CANAL_BENCH_V1_OK, 1);
+    EXPECT("failed solve: status out-parameter", failed_status, CANAL_BENCH_V1_SQP_ERROR);
+    EXPECT("failed solve: report", canal_bench_v1_get_report(s2, &rep), CANAL_BENCH_V1_OK);
+    EXPECT("failed solve: report status", rep.sqp_status, CANAL_BENCH_V1_SQP_ERROR);
+    double u3[CANAL_BENCH_V1_NU];
+    EXPECT("failed solve: get_u works", canal_bench_v1_get_u(s2, 0, u3, CANAL_BENCH_V1_NU), CANAL_BENCH_V1_OK);
+    EXPECT("failed solve: iterate unchanged", memcmp(u2, u3, sizeof u3) == 0, 1);
 
     /* RTI and shift */
     EXPECT("shift", canal_bench_v1_shift(s, 0.4), CANAL_BENCH_V1_OK);

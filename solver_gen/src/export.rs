@@ -13,16 +13,15 @@
 //! `<repo>/target/export/<model>/` (persistent target dir `<repo>/target/export/target`, so
 //! repeated exports only rebuild the model crates):
 //! * `core` (rlib): the model's Rust kernel bindings (from [`crate::bindings::render_solvers`],
-//!   the same code the planner links), the C ABI layer (`templates/export/capi.rs`) and a
-//!   `#[global_allocator]` that bump-allocates from the caller's block while a creation runs;
-//! * `lib` (staticlib): re-links `core` and defines the bytes a creation needs.
+//!   the same code the planner links) and the C ABI layer (`templates/export/capi.rs`), which
+//!   places the solver in the caller's block with the runtime's `new_in` constructors;
+//! * `lib` (staticlib): re-links `core`.
 //!
-//! The memory requirement is measured, not estimated: a first build with the requirement 0
-//! (no pre-check) is linked into a tiny C program that creates a solver in a large scratch
-//! block and prints the arena's high-water mark plus alignment slack; the second build bakes
-//! that number in, so `create` can refuse a small block before allocating anything (an
-//! allocation failure inside Rust would abort, which a firmware must never see). The final
-//! library is measured again: it must report and need exactly the baked number.
+//! The memory requirement is a function of the dimensions (`<model>_memory_size()`, the
+//! runtime's `memory_size`): nothing is measured and the library is built once. The exporter
+//! runs one tiny C program against the library to write that number into the header (as
+//! `<MODEL>_MEMORY_SIZE`, for static blocks) and to check that a creation in a block of that
+//! size works and uses no more.
 //! The kernels' C symbols stay undefined in the `.a` and are resolved at link time from the
 //! kernel objects the exported Makefile compiles.
 
@@ -36,14 +35,10 @@ const CAPI_TEMPLATE: &str = include_str!("../templates/export/capi.rs");
 const HEADER_TEMPLATE: &str = include_str!("../templates/export/header.h");
 const MAKEFILE_TEMPLATE: &str = include_str!("../templates/export/Makefile");
 const README_TEMPLATE: &str = include_str!("../templates/export/README.md");
-const EXAMPLE_CANAL_TEMPLATE: &str = include_str!("../templates/export/example_canal.c");
 const EXAMPLE_GENERIC_TEMPLATE: &str = include_str!("../templates/export/example_generic.c");
 
 /// Marker file identifying a folder written by [`export_model`] (so re-exports may clean it).
 pub const MARKER_FILE: &str = ".mpc-export";
-
-/// Size of the scratch block of the measurement run (lazily committed by the OS).
-const MEASURE_BLOCK: usize = 256 << 20;
 
 /// Fallback system libraries of a Rust staticlib on Linux, if rustc's note was not captured.
 const DEFAULT_NATIVE_LIBS: &str = "-lgcc_s -lutil -lrt -lpthread -lm -ldl -lc";
@@ -67,6 +62,20 @@ pub struct ExportRequest {
     pub build_dir: Option<PathBuf>,
     /// C compiler for the memory measurement; `None`: `$CC`, else `cc`.
     pub c_compiler: Option<PathBuf>,
+    /// The application's `example.c` (a template with the same `{{...}}` placeholders as the
+    /// exporter's own files) and one line saying what it does; `None`: the generic example,
+    /// which solves with default parameters. The exporter knows no application: a caller
+    /// that has a meaningful example for its model passes it here.
+    pub example: Option<ExampleProgram>,
+}
+
+/// An application-provided `example.c` for an export.
+#[derive(Debug, Clone)]
+pub struct ExampleProgram {
+    /// The C source, with `{{model}}`, `{{MODEL}}`, ... placeholders.
+    pub template: String,
+    /// What it does, for the README (e.g. "solves the first snapshot of ... and prints ...").
+    pub description: String,
 }
 
 impl ExportRequest {
@@ -86,6 +95,7 @@ impl ExportRequest {
             cargo: std::env::var_os("CARGO").map_or_else(|| PathBuf::from("cargo"), PathBuf::from),
             build_dir: None,
             c_compiler: None,
+            example: None,
         }
     }
 }
@@ -337,17 +347,6 @@ fn fill(template: &str, vars: &[(&str, String)]) -> String {
     s
 }
 
-/// Whether the model has the RA-MPCC parameters the canal-bench-v1 example sets.
-fn has_canal_parameters(m: &Manifest) -> bool {
-    let size = |n: &str| m.parameters.iter().find(|p| p.name == n).map(|p| p.size);
-    let scalars = ["ax", "bx", "cx", "dx", "ay", "by", "cy", "dy", "theta_start", "u_ref"];
-    let pairs = ["obs_x", "obs_y", "obs_phi", "obs_a", "obs_b", "obs_priority", "hp_nx", "hp_ny", "hp_beta"];
-    let states = ["x", "y", "psi", "u"];
-    scalars.iter().all(|n| size(n) == Some(1))
-        && pairs.iter().all(|n| size(n).is_some_and(|s| s >= 2))
-        && states.iter().all(|n| m.states.iter().any(|v| v.name == *n))
-}
-
 fn command_line(cmd: &Command) -> String {
     let mut s = cmd.get_program().to_string_lossy().into_owned();
     for a in cmd.get_args() {
@@ -420,19 +419,15 @@ fn write_workspace(m: &Manifest, ws: &Workspace, runtime_dir: &Path) -> Result<(
     Ok(())
 }
 
-/// Writes the staticlib crate with `required` bytes and builds it; returns rustc's
-/// native-static-libs line (if printed).
-fn build_staticlib(m: &Manifest, ws: &Workspace, cargo: &Path, required: usize) -> Result<Option<String>, ExportError> {
+/// Writes the staticlib crate and builds it; returns rustc's native-static-libs line (if
+/// printed).
+fn build_staticlib(m: &Manifest, ws: &Workspace, cargo: &Path) -> Result<Option<String>, ExportError> {
     let core_crate = ws.core_pkg.replace('-', "_");
     write_if_changed(
         &ws.root.join("lib/src/lib.rs"),
         &format!(
-            "//! Static library of the exported `{name}` solver (generated by solver_gen::export).\n\
-             #![allow(non_upper_case_globals)]\n\n\
-             extern crate {core_crate};\n\n\
-             /// Bytes `{name}_create` needs (measured at export time; 0 = measurement build).\n\
-             #[no_mangle]\n\
-             pub static {name}_export_required_memory: usize = {required};\n",
+            "//! Static library of the exported `{name}` solver (generated by solver_gen::export).\n\n\
+             extern crate {core_crate};\n",
             name = m.name
         ),
     )?;
@@ -462,8 +457,8 @@ fn c_compiler(req: &ExportRequest) -> PathBuf {
     req.c_compiler.clone().or_else(|| std::env::var_os("CC").map(PathBuf::from)).unwrap_or_else(|| PathBuf::from("cc"))
 }
 
-/// Links the measurement build against the kernels and runs a dry creation.
-/// Returns (bytes a creation needs, bytes the library reports as its requirement).
+/// Links the library against the kernels and runs a creation in a block of exactly
+/// `<model>_memory_size()` bytes. Returns (bytes the creation used, the reported size).
 fn measure_memory(
     m: &Manifest,
     model_dir: &Path,
@@ -482,7 +477,7 @@ fn measure_memory(
              int {name}_memory_used(const void *solver, size_t *bytes);\n\
              size_t {name}_memory_size(void);\n\
              int main(void) {{\n\
-             \x20   size_t bytes = {MEASURE_BLOCK}u, used = 0;\n\
+             \x20   size_t bytes = {name}_memory_size(), used = 0;\n\
              \x20   void *mem = malloc(bytes), *solver = NULL;\n\
              \x20   if (!mem) {{ fprintf(stderr, \"no scratch memory\\n\"); return 1; }}\n\
              \x20   int rc = {name}_create(mem, bytes, &solver);\n\
@@ -568,21 +563,13 @@ pub fn export_model(req: &ExportRequest) -> Result<ExportSummary, ExportError> {
     _lock.lock().map_err(io(&lock_path))?;
     write_workspace(&m, &ws, &req.runtime_dir)?;
     let t = Instant::now();
-    let libs_first = build_staticlib(&m, &ws, &req.cargo, 0)?;
-    let mut cargo_seconds = t.elapsed().as_secs_f64();
-    let native_libs = libs_first.unwrap_or_else(|| DEFAULT_NATIVE_LIBS.to_string());
-    let (memory_size, _) = measure_memory(&m, &model_dir, &ws, req, &native_libs)?;
-    let t = Instant::now();
-    let libs = build_staticlib(&m, &ws, &req.cargo, memory_size)?;
-    cargo_seconds += t.elapsed().as_secs_f64();
-    let native_libs = libs.unwrap_or(native_libs);
-    // The final library must report the measured size (a stale cargo build would not) and
-    // still need exactly that much (same allocation sequence).
-    let (again, baked) = measure_memory(&m, &model_dir, &ws, req, &native_libs)?;
-    if baked != memory_size || again != memory_size {
-        return Err(ExportError::Measure(format!(
-            "the final library reports {baked} bytes and needs {again}, the measurement build needed {memory_size}"
-        )));
+    let libs = build_staticlib(&m, &ws, &req.cargo)?;
+    let cargo_seconds = t.elapsed().as_secs_f64();
+    let native_libs = libs.unwrap_or_else(|| DEFAULT_NATIVE_LIBS.to_string());
+    // A creation in a block of the reported size must work and use no more.
+    let (used, memory_size) = measure_memory(&m, &model_dir, &ws, req, &native_libs)?;
+    if used > memory_size {
+        return Err(ExportError::Measure(format!("a creation used {used} bytes, the library reports {memory_size}")));
     }
 
     // 2. the folder
@@ -619,7 +606,6 @@ pub fn export_model(req: &ExportRequest) -> Result<ExportSummary, ExportError> {
     let integrator = format!("{} x{}", m.integrator.method, m.integrator.substeps);
     let model_file_name =
         m.model_file.file_name().map_or_else(|| m.model_file.display().to_string(), |f| f.to_string_lossy().into_owned());
-    let canal = has_canal_parameters(&m);
     let first_param = m.parameters.iter().min_by_key(|p| p.offset).map_or_else(|| "NAME".to_string(), |p| c_upper(&p.name));
     let vars: Vec<(&str, String)> = vec![
         ("model", name.clone()),
@@ -652,18 +638,18 @@ pub fn export_model(req: &ExportRequest) -> Result<ExportSummary, ExportError> {
         ("first_param", first_param),
         (
             "example_what",
-            if canal {
-                "solves the first canal-bench-v1 snapshot and prints status, iterations, objective, u_0".into()
-            } else {
-                "solves with default parameters and x0 = 0 and prints status, iterations, objective, u_0".into()
-            },
+            req.example.as_ref().map_or_else(
+                || "solves with default parameters and x0 = 0 and prints status, iterations, objective, u_0".into(),
+                |e| e.description.clone(),
+            ),
         ),
     ];
     let header_rel = format!("{name}.h");
     put(&mut files, &header_rel, &fill(HEADER_TEMPLATE, &vars))?;
     put(&mut files, "Makefile", &fill(MAKEFILE_TEMPLATE, &vars))?;
     put(&mut files, "README.md", &fill(README_TEMPLATE, &vars))?;
-    put(&mut files, "example.c", &fill(if canal { EXAMPLE_CANAL_TEMPLATE } else { EXAMPLE_GENERIC_TEMPLATE }, &vars))?;
+    let example = req.example.as_ref().map_or(EXAMPLE_GENERIC_TEMPLATE, |e| e.template.as_str());
+    put(&mut files, "example.c", &fill(example, &vars))?;
 
     Ok(ExportSummary {
         model: name.clone(),
@@ -736,7 +722,7 @@ mod tests {
             "first_param",
             "example_what",
         ];
-        for t in [HEADER_TEMPLATE, MAKEFILE_TEMPLATE, README_TEMPLATE, EXAMPLE_CANAL_TEMPLATE, EXAMPLE_GENERIC_TEMPLATE] {
+        for t in [HEADER_TEMPLATE, MAKEFILE_TEMPLATE, README_TEMPLATE, EXAMPLE_GENERIC_TEMPLATE] {
             let mut rest = t;
             while let Some(i) = rest.find("{{") {
                 let after = &rest[i + 2..];

@@ -15,17 +15,20 @@
  *   - {{model}}_memory_size() (== {{MODEL}}_MEMORY_SIZE) bytes are enough at ANY alignment
  *     of the block (the library aligns internally); a smaller block makes
  *     {{model}}_create return {{MODEL}}_MEMORY_TOO_SMALL and leaves it untouched.
+ *   - The size is computed from the dimensions, not measured: the whole solver (problem
+ *     data, SQP, QP, factorisation, kernel work buffers) is laid out in the block by create.
  *   - The solver owns nothing outside the block and there is no destroy function: when you
  *     are done, stop using the solver and reuse or free the block. Do not move or copy the
- *     block while the solver is in use (it contains pointers into itself).
- *   - After create, no function allocates (solve, RTI and shift included);
- *     {{model}}_heap_allocations() counts every heap allocation the library ever made so a
- *     test can check this. (Internally a bump allocator serves the block during create.)
+ *     block while the solver is in use (it contains pointers into itself): the handle
+ *     records its own address and a magic value, and every call on a copied, moved or
+ *     foreign block returns {{MODEL}}_INVALID_SOLVER instead of using it.
+ *   - Nothing allocates, create included; {{model}}_heap_allocations() counts every heap
+ *     allocation the library ever made so a test can check this.
  * THREADS.
  *   - One solver must be used by one thread at a time (no internal locking per solver).
  *   - Separate solvers in separate blocks are independent and can run in parallel.
- *   - create calls are serialised internally (a global lock), so they may come from any
- *     thread at any time.
+ *   - create touches only its own block, so creations may come from any thread at any
+ *     time.
  * ERRORS. Every function (except the *_string lookups, memory_size and heap_allocations)
  *   returns a {{model}}_return code. Bad pointers (NULL, misaligned), wrong lengths,
  *   out-of-range stages/indices and NaN/infinite inputs are reported, never crashed on;
@@ -89,7 +92,10 @@ typedef enum {
     {{MODEL}}_SQP_QP_FAILURE = 4,
     {{MODEL}}_SQP_INFEASIBLE = 5,
     {{MODEL}}_SQP_LINE_SEARCH_FAILURE = 6,
-    {{MODEL}}_SQP_NOT_SOLVED = 7           /* report before the first solve */
+    {{MODEL}}_SQP_NOT_SOLVED = 7,          /* report before the first solve */
+    {{MODEL}}_SQP_ERROR = 8                /* the last solve / RTI call returned an error
+                                              code (see last_error); the iterate is the one
+                                              before that call */
 } {{model}}_sqp_status;
 
 #define {{MODEL}}_HESSIAN_EXACT 0
@@ -140,11 +146,10 @@ size_t {{model}}_memory_size(void);
 /* Places a solver with default settings and the model's default parameters and bounds
  * (x0 = 0) in `mem[0..bytes)` and stores its handle in *out (NULL on failure).
  * Errors: NULL_POINTER (mem or out NULL), MISALIGNED (out), MEMORY_TOO_SMALL.
- * Thread-safe (serialised with other creations). */
+ * Thread-safe (touches only `mem`). */
 int {{model}}_create(void *mem, size_t bytes, {{model}}_solver **out);
 
-/* Bytes this solver needs of its block: the allocation high-water mark of its creation
- * plus the alignment slack for any block address (<= memory_size). */
+/* Bytes of its block this solver uses, from the block start (<= memory_size). */
 int {{model}}_memory_used(const {{model}}_solver *solver, size_t *bytes);
 
 /* Heap allocations the library has made since program start (diagnostic; 0 in normal use:
@@ -204,7 +209,12 @@ int {{model}}_shift({{model}}_solver *solver, double intervals);
 
 /* ---- results ------------------------------------------------------------------------- */
 
-/* State of stage 0..N (`len` == NX) / input of stage 0..N-1 (`len` == NU). */
+/* State of stage 0..N (`len` == NX) / input of stage 0..N-1 (`len` == NU): the current
+ * iterate. After a solve that did not converge it is the last iterate (read the report's
+ * sqp_status before applying it); after a call that returned an error code it is the
+ * iterate from before that call (never overwritten with bad numbers); before the first
+ * solve it is x_k = x0 = 0, u_k = 0. A firmware applies u_0 only after a converged solve
+ * (or a successful RTI step) and otherwise falls back (and reports it). */
 int {{model}}_get_x(const {{model}}_solver *solver, size_t stage, double *x, size_t len);
 int {{model}}_get_u(const {{model}}_solver *solver, size_t stage, double *u, size_t len);
 /* Whole trajectories: states (N+1)*NX, inputs N*NU. */
