@@ -184,6 +184,13 @@ struct Condensation<'a> {
     rho_u: &'a mut [f64],
     /// Row values `[z; [C D] z]` (m).
     rowv: &'a mut [f64],
+    /// `mask / t` of every side (m each) and `1 / s` of the soft slacks (ng each), computed
+    /// once per iteration with the weights: the Newton solves (2 to 5 per iteration) then
+    /// multiply instead of divide.
+    inv_tu: &'a mut [f64],
+    inv_tl: &'a mut [f64],
+    inv_su: &'a mut [f64],
+    inv_sl: &'a mut [f64],
     /// Scratch of the refinement (nz).
     tmp: &'a mut [f64],
 }
@@ -308,6 +315,10 @@ impl<'a> StageWork<'a> {
                 rho_l: a.zeros(ng),
                 rho_u: a.zeros(ng),
                 rowv: a.zeros(m),
+                inv_tu: a.zeros(m),
+                inv_tl: a.zeros(m),
+                inv_su: a.zeros(ng),
+                inv_sl: a.zeros(ng),
                 tmp: a.zeros(nz),
             },
             lq: LqStage::new(a, nx, nu, terminal),
@@ -983,15 +994,21 @@ impl<'a> QpSolverIn<'a> {
         for w in self.st.iter_mut() {
             let (ng, nz, m) = (w.ng, w.nz, w.m);
             for i in 0..m {
-                w.cond.w_u[i] = w.side.mu[i] * w.it.lam_u[i] / w.it.t_u[i];
-                w.cond.w_l[i] = w.side.ml[i] * w.it.lam_l[i] / w.it.t_l[i];
+                w.cond.inv_tu[i] = w.side.mu[i] / w.it.t_u[i];
+                w.cond.inv_tl[i] = w.side.ml[i] / w.it.t_l[i];
+                w.cond.w_u[i] = w.it.lam_u[i] * w.cond.inv_tu[i];
+                w.cond.w_l[i] = w.it.lam_l[i] * w.cond.inv_tl[i];
                 w.cond.w_row[i] = w.cond.w_u[i] + w.cond.w_l[i];
+            }
+            for j in 0..ng {
+                w.cond.inv_su[j] = if w.side.su_on[j] { 1.0 / w.it.s_u[j] } else { 0.0 };
+                w.cond.inv_sl[j] = if w.side.sl_on[j] { 1.0 / w.it.s_l[j] } else { 0.0 };
             }
             for j in 0..ng {
                 let i = nz + j;
                 let mut wr = 0.0;
                 if w.side.su_on[j] {
-                    let ws = w.it.lam_su[j] / w.it.s_u[j];
+                    let ws = w.it.lam_su[j] * w.cond.inv_su[j];
                     let q = w.side.l2[j] + w.cond.w_u[i] + ws;
                     w.cond.big_q_u[j] = q;
                     wr += w.cond.w_u[i] * (w.side.l2[j] + ws) / q;
@@ -999,7 +1016,7 @@ impl<'a> QpSolverIn<'a> {
                     wr += w.cond.w_u[i];
                 }
                 if w.side.sl_on[j] {
-                    let ws = w.it.lam_sl[j] / w.it.s_l[j];
+                    let ws = w.it.lam_sl[j] * w.cond.inv_sl[j];
                     let q = w.side.l2[j] + w.cond.w_l[i] + ws;
                     w.cond.big_q_l[j] = q;
                     wr += w.cond.w_l[i] * (w.side.l2[j] + ws) / q;
@@ -1048,70 +1065,83 @@ impl<'a> QpSolverIn<'a> {
     fn newton_step(&mut self) {
         for w in self.st.iter_mut() {
             let (ng, nz, m) = (w.ng, w.nz, w.m);
-            for i in 0..m {
-                let qu = w.side.mu[i] * (w.it.lam_u[i] * w.res.r_tu[i] - w.res.c_u[i]) / w.it.t_u[i];
-                let ql = w.side.ml[i] * (w.it.lam_l[i] * w.res.r_tl[i] - w.res.c_l[i]) / w.it.t_l[i];
-                w.cond.q_row[i] = qu - ql;
+            let (it, res, cond, side) = (&w.it, &w.res, &mut w.cond, &w.side);
+            {
+                let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[..m], &it.lam_l[..m], &res.r_tu[..m], &res.r_tl[..m]);
+                let (c_u, c_l, inv_tu, inv_tl) = (&res.c_u[..m], &res.c_l[..m], &cond.inv_tu[..m], &cond.inv_tl[..m]);
+                for (i, q) in cond.q_row[..m].iter_mut().enumerate() {
+                    let qu = (lam_u[i] * r_tu[i] - c_u[i]) * inv_tu[i];
+                    let ql = (lam_l[i] * r_tl[i] - c_l[i]) * inv_tl[i];
+                    *q = qu - ql;
+                }
             }
             for j in 0..ng {
                 let i = nz + j;
                 // q~ = q - W rho / Q with rho = rho' + q, written as
                 // (q (l2 + W_s) - W rho') / Q to avoid cancelling two huge terms when W >> W_s.
-                if w.side.su_on[j] {
-                    let qu = (w.it.lam_u[i] * w.res.r_tu[i] - w.res.c_u[i]) / w.it.t_u[i];
-                    let ws = w.it.lam_su[j] / w.it.s_u[j];
-                    let rho_p = -w.res.r_su[j] - w.res.c_su[j] / w.it.s_u[j];
-                    w.cond.rho_u[j] = rho_p + qu;
-                    let qt = (qu * (w.side.l2[j] + ws) - w.cond.w_u[i] * rho_p) / w.cond.big_q_u[j];
-                    w.cond.q_row[i] += qt - qu;
+                if side.su_on[j] {
+                    let qu = (it.lam_u[i] * res.r_tu[i] - res.c_u[i]) * cond.inv_tu[i];
+                    let ws = it.lam_su[j] * cond.inv_su[j];
+                    let rho_p = -res.r_su[j] - res.c_su[j] * cond.inv_su[j];
+                    cond.rho_u[j] = rho_p + qu;
+                    let qt = (qu * (side.l2[j] + ws) - cond.w_u[i] * rho_p) / cond.big_q_u[j];
+                    cond.q_row[i] += qt - qu;
                 }
-                if w.side.sl_on[j] {
-                    let ql = (w.it.lam_l[i] * w.res.r_tl[i] - w.res.c_l[i]) / w.it.t_l[i];
-                    let ws = w.it.lam_sl[j] / w.it.s_l[j];
-                    let rho_p = -w.res.r_sl[j] - w.res.c_sl[j] / w.it.s_l[j];
-                    w.cond.rho_l[j] = rho_p + ql;
-                    let qt = (ql * (w.side.l2[j] + ws) - w.cond.w_l[i] * rho_p) / w.cond.big_q_l[j];
+                if side.sl_on[j] {
+                    let ql = (it.lam_l[i] * res.r_tl[i] - res.c_l[i]) * cond.inv_tl[i];
+                    let ws = it.lam_sl[j] * cond.inv_sl[j];
+                    let rho_p = -res.r_sl[j] - res.c_sl[j] * cond.inv_sl[j];
+                    cond.rho_l[j] = rho_p + ql;
+                    let qt = (ql * (side.l2[j] + ws) - cond.w_l[i] * rho_p) / cond.big_q_l[j];
                     // q_row holds q_u - q_l; the lower side enters with a minus sign.
-                    w.cond.q_row[i] -= qt - ql;
+                    cond.q_row[i] -= qt - ql;
                 }
             }
-            w.lq.gc.copy_from_slice(&w.res.r_z);
-            for i in 0..nz {
-                w.lq.gc[i] += w.cond.q_row[i];
+            let gc = &mut w.lq.gc[..nz];
+            for ((g, r), q) in gc.iter_mut().zip(&res.r_z[..nz]).zip(&cond.q_row[..nz]) {
+                *g = r + q;
             }
-            la::gemv_t(ng, nz, 1.0, &w.qp.cd, &w.cond.q_row[nz..], 1.0, &mut w.lq.gc);
+            la::gemv_t(ng, nz, 1.0, w.qp.cd, &cond.q_row[nz..], 1.0, gc);
         }
         riccati::solve(&mut self.st);
         for w in self.st.iter_mut() {
             let (ng, nz, m) = (w.ng, w.nz, w.m);
-            w.cond.rowv[..nz].copy_from_slice(&w.step.z);
-            la::gemv_n(ng, nz, 1.0, &w.qp.cd, &w.step.z, 0.0, &mut w.cond.rowv[nz..]);
-            for i in 0..m {
-                let v = w.cond.rowv[i];
+            let (it, res, cond, side, step) = (&w.it, &w.res, &mut w.cond, &w.side, &mut w.step);
+            cond.rowv[..nz].copy_from_slice(step.z);
+            la::gemv_n(ng, nz, 1.0, w.qp.cd, step.z, 0.0, &mut cond.rowv[nz..]);
+            for j in 0..ng {
+                let i = nz + j;
+                let v = cond.rowv[i];
                 let (mut dsu, mut dsl) = (0.0, 0.0);
-                if i >= nz {
-                    let j = i - nz;
-                    if w.side.su_on[j] {
-                        dsu = (w.cond.rho_u[j] + w.cond.w_u[i] * v) / w.cond.big_q_u[j];
-                        w.step.lam_su[j] = (-w.res.c_su[j] - w.it.lam_su[j] * dsu) / w.it.s_u[j];
-                    } else {
-                        w.step.lam_su[j] = 0.0;
-                    }
-                    if w.side.sl_on[j] {
-                        dsl = (w.cond.rho_l[j] - w.cond.w_l[i] * v) / w.cond.big_q_l[j];
-                        w.step.lam_sl[j] = (-w.res.c_sl[j] - w.it.lam_sl[j] * dsl) / w.it.s_l[j];
-                    } else {
-                        w.step.lam_sl[j] = 0.0;
-                    }
-                    w.step.s_u[j] = dsu;
-                    w.step.s_l[j] = dsl;
+                if side.su_on[j] {
+                    dsu = (cond.rho_u[j] + cond.w_u[i] * v) / cond.big_q_u[j];
+                    step.lam_su[j] = (-res.c_su[j] - it.lam_su[j] * dsu) * cond.inv_su[j];
+                } else {
+                    step.lam_su[j] = 0.0;
                 }
-                let dtu = w.side.mu[i] * (-w.res.r_tu[i] - v + dsu);
-                let dtl = w.side.ml[i] * (-w.res.r_tl[i] + v + dsl);
-                w.step.t_u[i] = dtu;
-                w.step.t_l[i] = dtl;
-                w.step.lam_u[i] = w.side.mu[i] * (-w.res.c_u[i] - w.it.lam_u[i] * dtu) / w.it.t_u[i];
-                w.step.lam_l[i] = w.side.ml[i] * (-w.res.c_l[i] - w.it.lam_l[i] * dtl) / w.it.t_l[i];
+                if side.sl_on[j] {
+                    dsl = (cond.rho_l[j] - cond.w_l[i] * v) / cond.big_q_l[j];
+                    step.lam_sl[j] = (-res.c_sl[j] - it.lam_sl[j] * dsl) * cond.inv_sl[j];
+                } else {
+                    step.lam_sl[j] = 0.0;
+                }
+                step.s_u[j] = dsu;
+                step.s_l[j] = dsl;
+            }
+            let (mu, ml, r_tu, r_tl, rowv) = (&side.mu[..m], &side.ml[..m], &res.r_tu[..m], &res.r_tl[..m], &cond.rowv[..m]);
+            let (c_u, c_l, lam_u, lam_l) = (&res.c_u[..m], &res.c_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
+            let (inv_tu, inv_tl, ds_u, ds_l) = (&cond.inv_tu[..m], &cond.inv_tl[..m], &*step.s_u, &*step.s_l);
+            let (dt_u, dt_l) = (&mut step.t_u[..m], &mut step.t_l[..m]);
+            let (dlam_u, dlam_l) = (&mut step.lam_u[..m], &mut step.lam_l[..m]);
+            for i in 0..m {
+                let v = rowv[i];
+                let (dsu, dsl) = if i >= nz { (ds_u[i - nz], ds_l[i - nz]) } else { (0.0, 0.0) };
+                let dtu = mu[i] * (-r_tu[i] - v + dsu);
+                let dtl = ml[i] * (-r_tl[i] + v + dsl);
+                dt_u[i] = dtu;
+                dt_l[i] = dtl;
+                dlam_u[i] = (-c_u[i] - lam_u[i] * dtu) * inv_tu[i];
+                dlam_l[i] = (-c_l[i] - lam_l[i] * dtl) * inv_tl[i];
             }
         }
     }
