@@ -385,23 +385,28 @@ pub mod double_integrator {
             ) -> i32;
         }
     }
-    /// Kernel evaluator owning its CasADi work buffers: instances share nothing, so
-    /// two solvers can run in two threads.
+    /// Integer work length of [`Kernels`].
+    const KERNEL_SZ_IW: usize = 0;
+    /// Real work length of [`Kernels`].
+    const KERNEL_SZ_W: usize = 19;
+    /// Kernel evaluator owning its CasADi work buffers (fixed-size arrays: creating
+    /// one allocates nothing): instances share nothing, so two solvers can run in two
+    /// threads.
     #[derive(Debug, Clone)]
     pub struct Kernels {
-        iw: Vec<i64>,
-        w: Vec<f64>,
+        iw: [i64; KERNEL_SZ_IW],
+        w: [f64; KERNEL_SZ_W],
     }
     impl Kernels {
         /// Integer work length (max `sz_iw` over the model's functions).
-        pub const SZ_IW: usize = 0;
+        pub const SZ_IW: usize = KERNEL_SZ_IW;
         /// Real work length (max `sz_w` over the model's functions).
-        pub const SZ_W: usize = 19;
-        /// Allocates the work buffers (the only allocation).
+        pub const SZ_W: usize = KERNEL_SZ_W;
+        /// Zeroed work buffers (no allocation).
         pub fn new() -> Self {
             Self {
-                iw: vec![0; Self::SZ_IW],
-                w: vec![0.0; Self::SZ_W],
+                iw: [0; KERNEL_SZ_IW],
+                w: [0.0; KERNEL_SZ_W],
             }
         }
     }
