@@ -41,4 +41,4 @@ pub mod diagnostics;
 pub use qp::{OcpQp, QpSolution};
 pub use qp::{QpError, QpSettings, QpSolver, QpSolverIn, QpStatus};
 pub use kernel::{Bound, ConstraintSpec, HessianMode, KernelError, ModelInfo, OcpDims, OcpKernels, SoftPenalty};
-pub use sqp::{OcpProblem, OcpProblemIn, SqpError, SqpReport, SqpSettings, SqpSolver, SqpSolverIn, SqpStatus};
+pub use sqp::{Globalization, OcpProblem, OcpProblemIn, SqpError, SqpMode, SqpReport, SqpSettings, SqpSolver, SqpSolverIn, SqpStatus};

@@ -545,6 +545,7 @@ pub fn run_suite_into(opts: &EvalOptions, registry: &MethodRegistry, dir: &Path)
                     Ok(_) => {
                         res.file = Some(format!("runs/{name}"));
                         res.timing_file = Some(format!("timing/{name}"));
+                        res.error = crate::replay::write_run_replay(&record, &runs_dir.join(&name)).err().map(|e| e.to_string());
                     }
                     Err(e) => res.error = Some(e.to_string()),
                 }
