@@ -47,6 +47,9 @@
 //! ```
 
 mod clock;
+pub use clock::{Clock, DefaultClock, NoClock};
+#[cfg(feature = "std")]
+pub use clock::StdClock;
 mod error;
 mod eval;
 mod globalization;
@@ -56,27 +59,35 @@ mod settings;
 mod workspace;
 
 pub use error::SqpError;
-pub use problem::{validate_model, OcpProblem};
+pub use problem::{validate_model, OcpProblem, OcpProblemIn};
 pub use report::{ConstraintKind, IterationRecord, SqpReport, SqpStatus, SqpTiming, Violation, WORST_VIOLATIONS};
 pub use settings::{FilterSettings, Globalization, LineSearchSettings, SqpMode, SqpSettings, MAX_FILTER_ENTRIES, MAX_MERIT_MEMORY, QP_TOL_FRACTION};
 pub use workspace::{Multipliers, SqpWorkspace};
 
+#[cfg(feature = "serde")]
 pub(crate) use settings::QpSettingsDef;
 
 use crate::kernel::{HessianMode, ModelInfo, OcpKernels};
-use crate::qp::{OcpQp, QpSolution, QpStatus};
+use crate::qp::QpStatus;
+#[cfg(feature = "alloc")]
+use crate::qp::{OcpQp, QpSolution};
 use clock::Stopwatch;
 use error::{check_finite, check_len};
 use globalization::LineSearch;
 
-/// The SQP solver: owns the kernels, the settings and a workspace sized in [`SqpSolver::new`].
+/// The SQP solver: owns the kernels and the settings; every buffer of the SQP, of its QP
+/// (data, iterate, factorisation) and its iteration log is in one memory block, the caller's
+/// ([`SqpSolverIn::new_in`], sized by [`SqpSolverIn::memory_size`]) or its own heap block
+/// ([`SqpSolver::new`], the owned convenience).
 /// Nothing allocates in `solve`, `prepare`, `feedback`, `rti_step` or `shift`.
 #[derive(Debug)]
-pub struct SqpSolver<K: OcpKernels> {
+pub struct SqpSolverIn<'a, K: OcpKernels, C: Clock = DefaultClock> {
     kernels: K,
+    /// Clock of `max_time` and the timing report.
+    clock: C,
     info: ModelInfo,
     settings: SqpSettings,
-    ws: SqpWorkspace,
+    ws: SqpWorkspace<'a>,
     report: SqpReport,
     /// The iterate holds a solution or a guess (else the next solve initialises it).
     initialized: bool,
@@ -90,21 +101,78 @@ pub struct SqpSolver<K: OcpKernels> {
     merit_history: globalization::MeritHistory,
     /// Filter of the filter line search.
     filter: globalization::Filter,
-    /// Per-iteration records of the last solve (capacity max_iter + 1, never grown in a solve).
-    log: alloc::vec::Vec<IterationRecord>,
+    /// Per-iteration records of the last solve (room for `max_iter + 1` of the settings the
+    /// solver was built with); the first `log_len` are filled.
+    log: &'a mut [IterationRecord],
+    log_len: usize,
     /// The last QP was solved with the fallback regularisation.
     last_qp_fallback: bool,
+    /// The heap block of an owned solver (`None` in a caller's block); freed last.
+    #[cfg(feature = "alloc")]
+    _owned: Option<crate::mem::OwnedBlock>,
 }
 
-impl<K: OcpKernels> SqpSolver<K> {
-    /// Validates the settings and the model description, and sizes the workspace.
+/// An [`SqpSolverIn`] in its own heap block.
+pub type SqpSolver<K> = SqpSolverIn<'static, K, DefaultClock>;
+
+#[cfg(feature = "alloc")]
+impl<K: OcpKernels> SqpSolverIn<'static, K, DefaultClock> {
+    /// Validates the settings and the model description, and places the solver in its own
+    /// heap block of [`memory_size`](SqpSolverIn::memory_size) bytes.
     pub fn new(kernels: K, settings: SqpSettings) -> Result<Self, SqpError> {
         let info = *kernels.info();
         validate_model(&info)?;
-        Self::check_settings(&info, &settings)?;
-        let ws = SqpWorkspace::new(info.dims, settings.effective_qp_settings(&info.dims))?;
-        Ok(SqpSolver {
+        Self::check_settings(&info, &settings, &DefaultClock::default())?;
+        let (owned, block) = crate::mem::OwnedBlock::new(Self::memory_size(&info, &settings));
+        let mut solver = Self::place(kernels, settings, block, DefaultClock::default())?;
+        solver._owned = Some(owned);
+        Ok(solver)
+    }
+}
+
+impl<'a, K: OcpKernels> SqpSolverIn<'a, K, DefaultClock> {
+    /// Validates the settings and the model description, and places every buffer of the
+    /// solver in `block` (at least [`memory_size`](Self::memory_size) bytes, any alignment).
+    /// The clock is the [`DefaultClock`] (`std::time` with `std`; none without).
+    pub fn new_in(kernels: K, settings: SqpSettings, block: &'a mut [u8]) -> Result<Self, SqpError> {
+        Self::new_in_with_clock(kernels, settings, block, DefaultClock::default())
+    }
+}
+
+impl<'a, K: OcpKernels, C: Clock> SqpSolverIn<'a, K, C> {
+    /// Bytes of the memory block a solver for `info`'s model with `settings` needs (any
+    /// alignment of the block): from the dimensions and `settings.max_iter` (iteration log).
+    pub fn memory_size(info: &ModelInfo, settings: &SqpSettings) -> usize {
+        let mut a = crate::mem::Arena::counting();
+        let _ = SqpWorkspace::build(&mut a, info.dims, settings.effective_qp_settings(&info.dims));
+        let _ = a.slice(settings.max_iter + 1, IterationRecord::default());
+        a.used()
+    }
+
+
+    /// [`new_in`](Self::new_in) with the integrator's clock (for `max_time` and timing).
+    pub fn new_in_with_clock(kernels: K, settings: SqpSettings, block: &'a mut [u8], clock: C) -> Result<Self, SqpError> {
+        let info = *kernels.info();
+        validate_model(&info)?;
+        Self::check_settings(&info, &settings, &clock)?;
+        Self::place(kernels, settings, block, clock)
+    }
+
+    fn place(kernels: K, settings: SqpSettings, block: &'a mut [u8], clock: C) -> Result<Self, SqpError> {
+        let info = *kernels.info();
+        let required = Self::memory_size(&info, &settings);
+        if block.len() < required {
+            return Err(SqpError::Memory(crate::mem::MemoryError { required, given: block.len() }));
+        }
+        let qp_settings = settings.effective_qp_settings(&info.dims);
+        qp_settings.validate()?;
+        let mut a = crate::mem::Arena::new(block);
+        let ws = SqpWorkspace::build(&mut a, info.dims, qp_settings);
+        let log = a.slice(settings.max_iter + 1, IterationRecord::default());
+        a.finish().map_err(SqpError::Memory)?;
+        Ok(SqpSolverIn {
             kernels,
+            clock,
             info,
             settings,
             ws,
@@ -115,13 +183,27 @@ impl<K: OcpKernels> SqpSolver<K> {
             rho: settings.line_search.initial_penalty,
             merit_history: Default::default(),
             filter: Default::default(),
-            log: alloc::vec::Vec::with_capacity(settings.max_iter + 1),
+            log,
+            log_len: 0,
             last_qp_fallback: false,
+            #[cfg(feature = "alloc")]
+            _owned: None,
         })
     }
 
-    fn check_settings(info: &ModelInfo, s: &SqpSettings) -> Result<(), SqpError> {
+    /// The record of the current iteration, if the log has room for it.
+    fn last_record(&mut self) -> Option<&mut IterationRecord> {
+        match self.log_len {
+            0 => None,
+            n => self.log.get_mut(n - 1),
+        }
+    }
+
+    fn check_settings(info: &ModelInfo, s: &SqpSettings, clock: &C) -> Result<(), SqpError> {
         s.validate()?;
+        if s.max_time.is_some() && clock.now().is_none() {
+            return Err(SqpError::InvalidSettings("max_time needs a clock (std, or new_in_with_clock)"));
+        }
         if s.hessian == HessianMode::GaussNewton && !info.has_gauss_newton {
             return Err(SqpError::Unsupported("Gauss-Newton Hessian: the model declares no least-squares residual"));
         }
@@ -138,11 +220,8 @@ impl<K: OcpKernels> SqpSolver<K> {
     }
     /// Replaces the settings (validated; the QP solver is reconfigured without reallocating).
     pub fn set_settings(&mut self, settings: SqpSettings) -> Result<(), SqpError> {
-        Self::check_settings(&self.info, &settings)?;
+        Self::check_settings(&self.info, &settings, &self.clock)?;
         self.ws.qp_solver.set_settings(settings.effective_qp_settings(&self.info.dims))?;
-        if self.log.capacity() < settings.max_iter + 1 {
-            self.log.reserve_exact(settings.max_iter + 1 - self.log.len());
-        }
         self.settings = settings;
         Ok(())
     }
@@ -161,8 +240,11 @@ impl<K: OcpKernels> SqpSolver<K> {
     /// Per-iteration records of the last converged-mode `solve` (residuals, objective,
     /// violation, merit weight, step length, trials, QP iterations and status): the first
     /// place to look when a solve is slow or fails.
+    ///
+    /// The log has room for `max_iter + 1` records of the settings the solver was built with;
+    /// after `set_settings` with a larger `max_iter` the later iterations are not logged.
     pub fn iteration_log(&self) -> &[IterationRecord] {
-        &self.log
+        &self.log[..self.log_len]
     }
     /// State of stage k = 0..=N of the current iterate (the solution after a solve).
     pub fn x(&self, k: usize) -> &[f64] {
@@ -174,23 +256,26 @@ impl<K: OcpKernels> SqpSolver<K> {
     }
     /// All states, stage after stage ((N+1) x nx).
     pub fn states(&self) -> &[f64] {
-        &self.ws.x
+        self.ws.x
     }
     /// All inputs, stage after stage (N x nu).
     pub fn inputs(&self) -> &[f64] {
-        &self.ws.u
+        self.ws.u
     }
     /// Multipliers of the current iterate.
-    pub fn multipliers(&self) -> &Multipliers {
+    pub fn multipliers(&self) -> &Multipliers<'a> {
         &self.ws.mult
     }
-    /// The QP of the last iteration (step variables), for diagnostics.
-    pub fn qp(&self) -> &OcpQp {
-        &self.ws.qp
+    /// A copy of the QP of the last iteration (step variables), for diagnostics (allocates).
+    #[cfg(feature = "alloc")]
+    pub fn qp(&self) -> OcpQp {
+        let st = &self.ws.qp_solver.st;
+        OcpQp { nx: self.info.dims.nx, stages: st.iter().map(|w| w.qp.to_owned_stage()).collect(), x0: self.ws.qp_solver.x0.to_vec() }
     }
-    /// The solution of the last QP.
-    pub fn qp_solution(&self) -> &QpSolution {
-        &self.ws.qp_sol
+    /// A copy of the solution of the last QP, for diagnostics (allocates).
+    #[cfg(feature = "alloc")]
+    pub fn qp_solution(&self) -> QpSolution {
+        self.ws.qp_solver.solution()
     }
     /// The QP settings the last QP was (finally) solved with: the effective ones, or the
     /// fallback ones if the first attempt failed (to replay it offline).
@@ -203,7 +288,7 @@ impl<K: OcpKernels> SqpSolver<K> {
     }
     /// The guess the last solve started from: (states, inputs).
     pub fn last_initial_guess(&self) -> (&[f64], &[f64]) {
-        (&self.ws.guess_x, &self.ws.guess_u)
+        (self.ws.guess_x, self.ws.guess_u)
     }
 
     /// Sets the primal guess of the next solve ((N+1) x nx states, N x nu inputs, finite)
@@ -229,7 +314,7 @@ impl<K: OcpKernels> SqpSolver<K> {
 
     /// Sets the guess of the next solve to the simulation from `problem.x0()` with the
     /// constant input `u` (length nu), and zeroes the multipliers.
-    pub fn set_initial_guess_rollout(&mut self, problem: &OcpProblem, u: &[f64]) -> Result<(), SqpError> {
+    pub fn set_initial_guess_rollout(&mut self, problem: &OcpProblemIn<'_>, u: &[f64]) -> Result<(), SqpError> {
         self.check_problem(problem)?;
         let lay = self.ws.lay;
         check_len("rollout input", u.len(), lay.nu)?;
@@ -286,7 +371,7 @@ impl<K: OcpKernels> SqpSolver<K> {
         self.prepared = false;
     }
 
-    fn check_problem(&self, problem: &OcpProblem) -> Result<(), SqpError> {
+    fn check_problem(&self, problem: &OcpProblemIn<'_>) -> Result<(), SqpError> {
         if problem.dims != self.info.dims {
             return Err(SqpError::ModelMismatch);
         }
@@ -295,7 +380,7 @@ impl<K: OcpKernels> SqpSolver<K> {
 
     /// Chooses the starting point of a solve: a pending guess, the previous solution (warm
     /// start) or the default (x_k = x̂_0, u_k = 0 clipped to the bounds, zero multipliers).
-    fn begin(&mut self, problem: &OcpProblem) {
+    fn begin(&mut self, problem: &OcpProblemIn<'_>) {
         let lay = self.ws.lay;
         let keep = self.guess_pending || (self.settings.warm_start && self.initialized);
         if !keep {
@@ -314,7 +399,7 @@ impl<K: OcpKernels> SqpSolver<K> {
         self.rho = self.settings.line_search.initial_penalty;
         self.merit_history.clear();
         self.filter.clear();
-        self.log.clear();
+        self.log_len = 0;
         self.report = SqpReport::default();
     }
 
@@ -335,11 +420,11 @@ impl<K: OcpKernels> SqpSolver<K> {
     /// Solves the QP in the workspace (a second time with the fallback regularisation if the
     /// first attempt fails); `Some(status)` when the SQP must stop.
     fn solve_qp(&mut self) -> Result<Option<SqpStatus>, SqpError> {
-        let t = Stopwatch::start();
+        let t = Stopwatch::start(&self.clock);
         if self.settings.qp.warm_start {
             self.ws.load_qp_warm_start();
         }
-        let mut qp_rep = self.ws.qp_solver.solve(&self.ws.qp, &mut self.ws.qp_sol);
+        let mut qp_rep = self.ws.qp_solver.solve_in_place();
         let (mut first_attempt, mut fell_back) = (0, false);
         let failed = |r: &Result<crate::qp::QpReport, crate::qp::QpError>| {
             matches!(r, Ok(rep) if matches!(rep.status, QpStatus::MaxIterations | QpStatus::NumericalFailure))
@@ -348,25 +433,24 @@ impl<K: OcpKernels> SqpSolver<K> {
             first_attempt = qp_rep.as_ref().map_or(0, |r| r.iterations);
             fell_back = true;
             self.ws.qp_solver.set_settings(self.settings.fallback_qp_settings(&self.info.dims))?;
-            qp_rep = self.ws.qp_solver.solve(&self.ws.qp, &mut self.ws.qp_sol);
+            qp_rep = self.ws.qp_solver.solve_in_place();
             self.ws.qp_solver.set_settings(self.settings.effective_qp_settings(&self.info.dims))?;
             self.report.qp_fallbacks += 1;
             self.report.qp_iterations += first_attempt;
         }
-        self.report.timing.qp += t.seconds();
+        self.report.timing.qp += t.seconds(&self.clock);
         self.last_qp_fallback = fell_back;
         let qp_rep = qp_rep?;
         self.report.qp_iterations += qp_rep.iterations;
         self.report.last_qp = qp_rep;
-        if let Some(rec) = self.log.last_mut() {
+        if let Some(rec) = self.last_record() {
             rec.qp_iterations = qp_rep.iterations + first_attempt;
             rec.qp_status = qp_rep.status;
             rec.qp_fallback = fell_back;
         }
         Ok(match qp_rep.status {
             QpStatus::Solved => {
-                let sol = &self.ws.qp_sol;
-                let finite = sol.x.iter().chain(&sol.u).chain(&sol.pi).all(|v| v.iter().all(|a| a.is_finite()));
+                let finite = self.ws.qp_solver.st.iter().all(|w| w.it.z.iter().chain(w.it.pi.iter()).all(|a| a.is_finite()));
                 if finite {
                     None
                 } else {
@@ -383,23 +467,23 @@ impl<K: OcpKernels> SqpSolver<K> {
     /// Hard failures (non-finite kernel output, kernel error, dimension mismatch) are `Err`
     /// and leave the iterate as it was; non-convergence is the report's status, with the
     /// last iterate available through the accessors.
-    pub fn solve(&mut self, problem: &OcpProblem) -> Result<&SqpReport, SqpError> {
+    pub fn solve(&mut self, problem: &OcpProblemIn<'_>) -> Result<&SqpReport, SqpError> {
         if self.settings.mode == SqpMode::RealTimeIteration {
             return self.rti_step(problem);
         }
         self.check_problem(problem)?;
-        let total = Stopwatch::start();
+        let total = Stopwatch::start(&self.clock);
         self.begin(problem);
         let mode = self.settings.hessian;
         let mut iter = 0;
         let status = loop {
-            let t = Stopwatch::start();
+            let t = Stopwatch::start(&self.clock);
             eval::linearize(&mut self.kernels, problem, &mut self.ws)?;
             let res = eval::kkt(problem, &mut self.ws);
-            self.report.timing.kernels += t.seconds();
+            self.report.timing.kernels += t.seconds(&self.clock);
             self.store_residuals(res);
-            if self.log.len() < self.log.capacity() {
-                self.log.push(IterationRecord {
+            if self.log_len < self.log.len() {
+                self.log[self.log_len] = IterationRecord {
                     iteration: iter,
                     res_stat: res.stat,
                     res_eq: res.eq,
@@ -408,7 +492,8 @@ impl<K: OcpKernels> SqpSolver<K> {
                     objective: self.ws.cost + self.ws.soft_pen,
                     violation: self.ws.viol_l1,
                     ..IterationRecord::default()
-                });
+                };
+                self.log_len += 1;
             }
             if self.converged(&res) {
                 break SqpStatus::Converged;
@@ -417,13 +502,13 @@ impl<K: OcpKernels> SqpSolver<K> {
                 break SqpStatus::MaxIterations;
             }
             if let Some(limit) = self.settings.max_time {
-                if total.seconds() >= limit.as_secs_f64() {
+                if total.seconds(&self.clock) >= limit.as_secs_f64() {
                     break SqpStatus::MaxTime;
                 }
             }
-            let t = Stopwatch::start();
+            let t = Stopwatch::start(&self.clock);
             eval::hessians(&mut self.kernels, mode, problem, &mut self.ws)?;
-            self.report.timing.kernels += t.seconds();
+            self.report.timing.kernels += t.seconds(&self.clock);
             if let Some(stop) = self.solve_qp()? {
                 break stop;
             }
@@ -431,22 +516,23 @@ impl<K: OcpKernels> SqpSolver<K> {
                 Globalization::FullStep => {
                     globalization::apply_step(&mut self.ws, 1.0);
                     self.report.last_step = 1.0;
-                    if let Some(rec) = self.log.last_mut() {
+                    if let Some(rec) = self.last_record() {
                         rec.step = 1.0;
                     }
                 }
                 Globalization::MeritLineSearch | Globalization::Filter => {
-                    let t = Stopwatch::start();
+                    let t = Stopwatch::start(&self.clock);
                     let ls = if self.settings.globalization == Globalization::Filter {
                         globalization::filter_line_search(&mut self.kernels, problem, &mut self.ws, &self.settings.line_search, &self.settings.filter, &mut self.filter)
                     } else {
                         globalization::merit_line_search(&mut self.kernels, problem, &mut self.ws, &self.settings.line_search, &mut self.rho, &mut self.merit_history)
                     };
-                    self.report.timing.line_search += t.seconds();
+                    self.report.timing.line_search += t.seconds(&self.clock);
                     self.report.merit_penalty = self.rho;
                     let ls = ls?;
-                    if let Some(rec) = self.log.last_mut() {
-                        rec.merit_penalty = if self.settings.globalization == Globalization::Filter { 0.0 } else { self.rho };
+                    let merit_penalty = if self.settings.globalization == Globalization::Filter { 0.0 } else { self.rho };
+                    if let Some(rec) = self.last_record() {
+                        rec.merit_penalty = merit_penalty;
                         (rec.step, rec.trials) = match ls {
                             LineSearch::Accepted(alpha, trials) => (alpha, trials),
                             LineSearch::Failed(trials) => (0.0, trials),
@@ -465,11 +551,11 @@ impl<K: OcpKernels> SqpSolver<K> {
             iter += 1;
         };
         self.finish(problem, status, iter);
-        self.report.timing.total = total.seconds();
+        self.report.timing.total = total.seconds(&self.clock);
         Ok(&self.report)
     }
 
-    fn finish(&mut self, problem: &OcpProblem, status: SqpStatus, iterations: usize) {
+    fn finish(&mut self, problem: &OcpProblemIn<'_>, status: SqpStatus, iterations: usize) {
         self.report.status = status;
         self.report.iterations = iterations;
         self.report.worst_violations = if status == SqpStatus::Converged {
@@ -481,9 +567,9 @@ impl<K: OcpKernels> SqpSolver<K> {
 
     /// RTI preparation: linearises at the current guess and builds the QP (everything that
     /// does not need the measured state). The report holds the residuals of the guess.
-    pub fn prepare(&mut self, problem: &OcpProblem) -> Result<&SqpReport, SqpError> {
+    pub fn prepare(&mut self, problem: &OcpProblemIn<'_>) -> Result<&SqpReport, SqpError> {
         self.check_problem(problem)?;
-        let t = Stopwatch::start();
+        let t = Stopwatch::start(&self.clock);
         self.begin(problem);
         self.prepared = false;
         eval::linearize(&mut self.kernels, problem, &mut self.ws)?;
@@ -492,7 +578,7 @@ impl<K: OcpKernels> SqpSolver<K> {
         self.store_residuals(res);
         self.report.worst_violations = eval::worst_violations(&self.info, problem, &self.ws);
         self.prepared = true;
-        let dt = t.seconds();
+        let dt = t.seconds(&self.clock);
         self.report.timing.kernels = dt;
         self.report.timing.prepare = dt;
         self.report.timing.total = dt;
@@ -507,8 +593,8 @@ impl<K: OcpKernels> SqpSolver<K> {
         if !self.prepared {
             return Err(SqpError::NotPrepared);
         }
-        let t = Stopwatch::start();
-        for ((d, m), x) in self.ws.qp.x0.iter_mut().zip(x0).zip(&self.ws.x) {
+        let t = Stopwatch::start(&self.clock);
+        for ((d, m), x) in self.ws.qp_solver.x0.iter_mut().zip(x0).zip(self.ws.x.iter()) {
             *d = m - x;
         }
         let stop = self.solve_qp();
@@ -524,7 +610,7 @@ impl<K: OcpKernels> SqpSolver<K> {
             Some(s) => s,
         };
         self.report.status = status;
-        let dt = t.seconds();
+        let dt = t.seconds(&self.clock);
         self.report.timing.feedback = dt;
         self.report.timing.total = self.report.timing.prepare + dt;
         Ok(&self.report)
@@ -532,7 +618,7 @@ impl<K: OcpKernels> SqpSolver<K> {
 
     /// One real-time iteration: [`prepare`](Self::prepare) then
     /// [`feedback`](Self::feedback) with `problem.x0()`.
-    pub fn rti_step(&mut self, problem: &OcpProblem) -> Result<&SqpReport, SqpError> {
+    pub fn rti_step(&mut self, problem: &OcpProblemIn<'_>) -> Result<&SqpReport, SqpError> {
         self.prepare(problem)?;
         self.feedback(&problem.x0)
     }
