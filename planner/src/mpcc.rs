@@ -834,7 +834,7 @@ impl Planner {
             rows_removed += self.apply_row_bounds(k).map_err(|e| no_solve(e.into()))?;
         }
 
-        self.solver.set_settings(SqpSettings { qp: mpc_runtime::qp::QpSettings { max_iter: self.qp_iteration_cap(), ..self.settings.sqp.qp }, ..self.settings.effective_sqp() }).map_err(|e| no_solve(e.into()))?;
+        self.solver.set_settings(SqpSettings { qp: mpc_runtime::qp::QpIterationSettings { max_iter: self.qp_iteration_cap(), ..self.settings.sqp.qp }, ..self.settings.effective_sqp() }).map_err(|e| no_solve(e.into()))?;
         let t_solve = Instant::now();
         let mut report = *self.solver.solve(&self.problem).map_err(|e| no_solve(e.into()))?;
         let mut work = PlanWork { sqp_iterations: report.iterations, qp_iterations: report.qp_iterations };
