@@ -1,6 +1,7 @@
 //! `ra-mpcc`: the command line of the planner application.
 //!
 //! * `evaluate`: the paper's simulation study (Table I, figures) into `results/`;
+//!   `evaluate --shard i/n` runs one slice of it, `merge` combines the slices;
 //! * `run <scenario.toml> --method m`: one run with a short summary;
 //! * `bench canal-bench-v1 --json file`: the solver benchmark against CasADi + IPOPT;
 //! * `export <model> --out dir`: a generated solver as a self-contained C library;
@@ -42,8 +43,9 @@ enum Command {
         methods: Vec<String>,
         /// Output directory: must not exist or be empty (see --force). The results appear there
         /// complete or not at all; an interrupted evaluation leaves `.<name>.incomplete-<pid>/`.
-        #[arg(long, default_value = "results")]
-        out: PathBuf,
+        /// Default: `results`, with --shard i/n `results-shard-<i>-of-<n>`.
+        #[arg(long)]
+        out: Option<PathBuf>,
         /// Replace the contents of an existing results folder.
         #[arg(long)]
         force: bool,
@@ -65,6 +67,23 @@ enum Command {
         /// depend on the host's speed and load).
         #[arg(long)]
         wall_clock_limit: bool,
+        /// Run only shard i of n (1-based: 1/4 .. 4/4) of the work, balanced by expected cost,
+        /// and write a shard result for `merge` (see sim/src/eval/shard.rs and deploy/).
+        #[arg(long, value_parser = parse_shard)]
+        shard: Option<canal_sim::eval::shard::ShardSpec>,
+    },
+    /// Combine the shard results of `evaluate --shard 1/n .. n/n` into the results one
+    /// unsharded `evaluate` writes (report.md, metrics.json, run files, figures).
+    Merge {
+        /// Results folder to write (must not exist or be empty, see --force).
+        #[arg(long)]
+        out: PathBuf,
+        /// Replace the contents of an existing results folder.
+        #[arg(long)]
+        force: bool,
+        /// The shard result folders, every shard of the evaluation once, in any order.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
     },
     /// Run one scenario once and print a summary.
     Run {
@@ -137,10 +156,14 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
     match cli.command {
-        Command::Evaluate { suite, multi_suite, no_multi, runs, methods: method_names, out, force, seed, threads, no_plots, cpu_slowdown, wall_clock_limit } => {
+        Command::Evaluate { suite, multi_suite, no_multi, runs, methods: method_names, out, force, seed, threads, no_plots, cpu_slowdown, wall_clock_limit, shard } => {
             let registry = methods::registry();
             let started = std::time::Instant::now();
-            let opts = EvalOptions {
+            let out = out.unwrap_or_else(|| match shard {
+                Some(s) => PathBuf::from(format!("results-shard-{}-of-{}", s.index, s.count)),
+                None => PathBuf::from("results"),
+            });
+            let mut opts = EvalOptions {
                 suite_dir: suite,
                 runs,
                 methods: method_names,
@@ -154,21 +177,52 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 ..EvalOptions::default()
             };
             opts.validate()?;
+            let mut multi = (!no_multi).then(|| EvalOptions { suite_dir: multi_suite, methods: vec!["ra-mpcc".into()], ..opts.clone() });
+            if let Some(spec) = shard {
+                // One plan over both suites, so that the shards are balanced over the whole work.
+                let suites: Vec<&EvalOptions> = std::iter::once(&opts).chain(multi.as_ref()).collect();
+                let mut plans = eval::shard::plan_suites(&suites, spec, &eval::shard::CostModel::default())?.into_iter();
+                opts.shard = plans.next();
+                if let Some(m) = multi.as_mut() {
+                    m.shard = plans.next();
+                }
+            }
             // Both suites go into one staging folder that becomes `out` only when both are done.
             let dir = eval::ResultsDir::prepare(&out, force)?;
             let report = eval::run_suite_into(&opts, &registry, dir.path())?;
-            print!("{}", table_one(&report));
+            let mut summary = vec![shard_line(&opts, &report).unwrap_or_else(|| table_one(&report))];
             let mut failures = report.failed_runs() + report.scenario_errors.len();
-            if !no_multi {
-                let multi = EvalOptions { suite_dir: multi_suite, methods: vec!["ra-mpcc".into()], ..opts.clone() };
+            if let Some(multi) = &multi {
                 let multi_dir = dir.path().join("multi");
                 std::fs::create_dir_all(&multi_dir).map_err(|e| format!("{}: {e}", multi_dir.display()))?;
-                let report = eval::run_suite_into(&multi, &registry, &multi_dir)?;
-                println!("multi-vessel suite (every vessel runs RA-MPCC):\n{}", table_one(&report));
+                let report = eval::run_suite_into(multi, &registry, &multi_dir)?;
+                summary.push(format!("multi-vessel suite (every vessel runs RA-MPCC):\n{}", shard_line(multi, &report).unwrap_or_else(|| table_one(&report))));
                 failures += report.failed_runs() + report.scenario_errors.len();
             }
             let out = dir.commit()?;
+            print!("{}", summary.join(""));
+            if let Some(spec) = shard {
+                // A shard's failed runs are data for `merge` (which reports them and fails like
+                // evaluate); failing here would only make a scheduler retry a deterministic run.
+                println!("wrote shard {spec} to {} (wall time {:.0} s; {failures} failed run(s) or scenario file(s), reported by merge)", out.display(), started.elapsed().as_secs_f64());
+                return Ok(());
+            }
             println!("wrote {} (wall time {:.0} s)", out.join("report.md").display(), started.elapsed().as_secs_f64());
+            if failures > 0 {
+                return Err(format!("{failures} run(s) or scenario file(s) failed; they are listed under \"Runs that failed\" in the report").into());
+            }
+        }
+        Command::Merge { out, force, shards } => {
+            let reports = eval::shard::merge(&shards, &out, force, &canal_sim::metrics::standard_metrics())?;
+            let mut failures = 0;
+            for (sub, report) in &reports {
+                if !sub.is_empty() {
+                    println!("suite in {sub}/:");
+                }
+                print!("{}", table_one(report));
+                failures += report.failed_runs() + report.scenario_errors.len();
+            }
+            println!("merged {} shard(s) into {}", shards.len(), out.join("report.md").display());
             if failures > 0 {
                 return Err(format!("{failures} run(s) or scenario file(s) failed; they are listed under \"Runs that failed\" in the report").into());
             }
@@ -222,6 +276,26 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     Ok(())
+}
+
+fn parse_shard(s: &str) -> Result<canal_sim::eval::shard::ShardSpec, String> {
+    s.parse().map_err(|e: canal_sim::eval::shard::ShardError| e.to_string())
+}
+
+/// What a shard ran (its summaries cover a slice only, so no table), or None without --shard.
+fn shard_line(opts: &EvalOptions, report: &eval::SuiteReport) -> Option<String> {
+    let a = opts.shard.as_ref()?;
+    let (mine, all) = a.costs();
+    Some(format!(
+        "shard {} of suite {}: {} of {} runs, expected cost {:.0} of {:.0} ({:.1} %)\n",
+        a.spec,
+        report.suite,
+        report.runs.len(),
+        a.plan.len(),
+        mine,
+        all,
+        if all > 0.0 { 100.0 * mine / all } else { 0.0 }
+    ))
 }
 
 fn compute_model(cpu_slowdown: f64, wall_clock_limit: bool) -> Result<canal_sim::ComputeModel, String> {

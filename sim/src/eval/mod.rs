@@ -50,6 +50,7 @@ use crate::simulator::{self, ComputeModel, Controller, ControllerFactory, Factor
 
 pub mod output;
 mod report;
+pub mod shard;
 
 pub use output::{load_run, write_run, ResultsDir, RunTiming, INCOMPLETE_MARKER};
 pub use report::render_report;
@@ -175,6 +176,9 @@ pub struct EvalOptions {
     /// Regulation cost for the fig. 7 figure (None: the RA-MPCC planner's J_HO + J_RoW
     /// of `regulation.rs` with `PlannerSettings::default().regulation`, priority for the 22 m cruise, not for the 6.5 m motorboat).
     pub cost_field: Option<Arc<CostFieldFn>>,
+    /// Run only this shard's slice of the work and write a shard result (`shard.json`)
+    /// instead of `metrics.json` / `report.md` (see [`shard`]); None: the whole suite.
+    pub shard: Option<shard::ShardAssignment>,
 }
 
 impl Default for EvalOptions {
@@ -194,6 +198,7 @@ impl Default for EvalOptions {
             cpu_slowdowns: Vec::new(),
             metrics: metrics::standard_metrics(),
             cost_field: None,
+            shard: None,
         }
     }
 }
@@ -399,6 +404,19 @@ fn k_tag(k: f64) -> String {
     }
 }
 
+/// File name (in `figures/`) of the trajectory figure of run 0 of a scenario and method at K.
+pub(crate) fn run_figure_name(scenario: &str, method: &str, k: f64) -> String {
+    format!("{}__{}{}.png", sanitize(scenario), sanitize(method), k_tag(k))
+}
+
+/// The work of a suite, in report order: (K, scenario index, method, run index).
+pub(crate) fn work_list(opts: &EvalOptions, scenarios: &[Scenario]) -> Vec<(f64, usize, String, usize)> {
+    opts.slowdowns()
+        .iter()
+        .flat_map(|&k| scenarios.iter().enumerate().flat_map(move |(i, _)| opts.methods.iter().flat_map(move |m| (0..opts.runs).map(move |r| (k, i, m.clone(), r)))))
+        .collect()
+}
+
 /// Run one scenario variation: simulate, compute the standard metrics. Returns the record too.
 pub fn run_one(
     scenario: &Scenario,
@@ -453,7 +471,7 @@ fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
 
 /// Load the scenarios of a suite: a file that cannot be loaded is reported, not fatal (unless
 /// none can be loaded).
-fn load_scenarios(dir: &Path) -> Result<(Vec<Scenario>, Vec<ScenarioLoadError>), EvalError> {
+pub(crate) fn load_scenarios(dir: &Path) -> Result<(Vec<Scenario>, Vec<ScenarioLoadError>), EvalError> {
     let files = scenario::suite_files(dir)?;
     if files.is_empty() {
         return Err(ScenarioError::Io { file: dir.display().to_string(), message: "no *.toml scenario files in this directory".into() }.into());
@@ -508,10 +526,10 @@ pub fn run_suite_into(opts: &EvalOptions, registry: &MethodRegistry, dir: &Path)
     if opts.plots {
         std::fs::create_dir_all(&fig_dir).map_err(io_err(&fig_dir))?;
     }
-    let jobs: Vec<(f64, usize, String, usize)> = slowdowns
-        .iter()
-        .flat_map(|&k| scenarios.iter().enumerate().flat_map(move |(i, _)| opts.methods.iter().flat_map(move |m| (0..opts.runs).map(move |r| (k, i, m.clone(), r)))))
-        .collect();
+    let mut jobs = work_list(opts, &scenarios);
+    if let Some(assignment) = &opts.shard {
+        jobs = assignment.select(jobs, &scenarios)?;
+    }
     let pb = if opts.progress { indicatif::ProgressBar::new(jobs.len() as u64) } else { indicatif::ProgressBar::hidden() };
     if let Ok(style) = indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} runs ({eta} left) {msg}") {
         pb.set_style(style.progress_chars("=> "));
@@ -568,25 +586,7 @@ pub fn run_suite_into(opts: &EvalOptions, registry: &MethodRegistry, dir: &Path)
     };
     pb.finish_and_clear();
 
-    // Aggregate per K, per method (and per scenario); failed runs are excluded and counted.
-    let summarize = |filter: &dyn Fn(&RunResult) -> bool, method: &str| -> MethodSummary {
-        let rs: Vec<&RunResult> = results.iter().filter(|r| filter(r) && r.method == method).collect();
-        let agents: Vec<&AgentMetrics> = rs.iter().filter(|r| !r.failed()).flat_map(|r| r.agents.iter().filter(|a| a.method == method)).collect();
-        let errors = rs.iter().filter(|r| r.error.is_some()).count();
-        let diverged_runs = rs.iter().filter(|r| r.error.is_none() && r.diverged.is_some()).count();
-        MethodSummary { runs: agents.len(), errors, diverged_runs, failed_runs: errors + diverged_runs, values: opts.metrics.summarize(&agents) }
-    };
-    let mut by_slowdown = BTreeMap::new();
-    for &k in &slowdowns {
-        let at_k = |r: &RunResult| r.cpu_slowdown == k;
-        let methods: BTreeMap<String, MethodSummary> = opts.methods.iter().map(|m| (m.clone(), summarize(&at_k, m))).collect();
-        let mut per_scenario = BTreeMap::new();
-        for s in &scenarios {
-            let inner = opts.methods.iter().map(|m| (m.clone(), summarize(&|r: &RunResult| at_k(r) && r.scenario == s.name(), m))).collect();
-            per_scenario.insert(s.name().to_string(), inner);
-        }
-        by_slowdown.insert(slowdown_key(k), SlowdownReport { cpu_slowdown: k, methods, per_scenario });
-    }
+    let by_slowdown = summarize_runs(&opts.methods, &slowdowns, &scenarios, &opts.metrics, &results);
     let primary = by_slowdown.get(&slowdown_key(slowdowns[0])).cloned().unwrap_or(SlowdownReport { cpu_slowdown: slowdowns[0], methods: BTreeMap::new(), per_scenario: BTreeMap::new() });
 
     // Figures: run 0 of every scenario and method at every K, and the cost field.
@@ -600,7 +600,7 @@ pub fn run_suite_into(opts: &EvalOptions, registry: &MethodRegistry, dir: &Path)
                     let Some(file) = &rr.file else { continue };
                     let record = load_run(&dir.join(file))?;
                     let map = s.load_map()?;
-                    let name = format!("{}__{}{}.png", sanitize(s.name()), sanitize(m), k_tag(k));
+                    let name = run_figure_name(s.name(), m, k);
                     let kk = if slowdowns.len() > 1 || k != 1.0 { format!(", K = {k}") } else { String::new() };
                     let title = format!("{} - {} (run 0{kk})", s.name(), m);
                     plot::plot_run(&record, &map, &fig_dir.join(&name), &title, &popts)?;
@@ -638,12 +638,46 @@ pub fn run_suite_into(opts: &EvalOptions, registry: &MethodRegistry, dir: &Path)
         runs: results,
         figures,
     };
+    match &opts.shard {
+        // A shard's summaries cover only its slice: it writes the shard result that `merge` reads.
+        Some(assignment) => shard::write_shard_result(dir, opts, assignment, &report)?,
+        None => write_report(dir, &report, &scenarios, &opts.metrics)?,
+    }
+    Ok(report)
+}
+
+/// The summaries per K ([`slowdown_key`]) of a suite's runs (`results` in any order).
+pub(crate) fn summarize_runs(methods: &[String], slowdowns: &[f64], scenarios: &[Scenario], metrics: &MetricSet, results: &[RunResult]) -> BTreeMap<String, SlowdownReport> {
+    // Aggregate per K, per method (and per scenario); failed runs are excluded and counted.
+    let summarize = |filter: &dyn Fn(&RunResult) -> bool, method: &str| -> MethodSummary {
+        let rs: Vec<&RunResult> = results.iter().filter(|r| filter(r) && r.method == method).collect();
+        let agents: Vec<&AgentMetrics> = rs.iter().filter(|r| !r.failed()).flat_map(|r| r.agents.iter().filter(|a| a.method == method)).collect();
+        let errors = rs.iter().filter(|r| r.error.is_some()).count();
+        let diverged_runs = rs.iter().filter(|r| r.error.is_none() && r.diverged.is_some()).count();
+        MethodSummary { runs: agents.len(), errors, diverged_runs, failed_runs: errors + diverged_runs, values: metrics.summarize(&agents) }
+    };
+    let mut by_slowdown = BTreeMap::new();
+    for &k in slowdowns {
+        let at_k = |r: &RunResult| r.cpu_slowdown == k;
+        let by_method: BTreeMap<String, MethodSummary> = methods.iter().map(|m| (m.clone(), summarize(&at_k, m))).collect();
+        let mut per_scenario = BTreeMap::new();
+        for s in scenarios {
+            let inner = methods.iter().map(|m| (m.clone(), summarize(&|r: &RunResult| at_k(r) && r.scenario == s.name(), m))).collect();
+            per_scenario.insert(s.name().to_string(), inner);
+        }
+        by_slowdown.insert(slowdown_key(k), SlowdownReport { cpu_slowdown: k, methods: by_method, per_scenario });
+    }
+    by_slowdown
+}
+
+/// Write `metrics.json` and `report.md` of a suite report into `dir`.
+pub(crate) fn write_report(dir: &Path, report: &SuiteReport, scenarios: &[Scenario], metrics: &MetricSet) -> Result<(), EvalError> {
     let json_path = dir.join("metrics.json");
-    let text = serde_json::to_string_pretty(&report).map_err(io_err(&json_path))?;
+    let text = serde_json::to_string_pretty(report).map_err(io_err(&json_path))?;
     std::fs::write(&json_path, text).map_err(io_err(&json_path))?;
     let md_path = dir.join("report.md");
-    std::fs::write(&md_path, render_report(&report, &scenarios, &opts.metrics)).map_err(io_err(&md_path))?;
-    Ok(report)
+    std::fs::write(&md_path, render_report(report, scenarios, metrics)).map_err(io_err(&md_path))?;
+    Ok(())
 }
 
 /// Short summary of a single run.

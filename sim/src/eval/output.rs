@@ -25,7 +25,7 @@ use crate::simulator::RunRecord;
 pub const INCOMPLETE_MARKER: &str = "INCOMPLETE";
 
 /// Files whose presence makes a folder a results folder that `force` may replace.
-const RESULT_FILES: [&str; 3] = ["metrics.json", "report.md", INCOMPLETE_MARKER];
+const RESULT_FILES: [&str; 4] = ["metrics.json", "report.md", INCOMPLETE_MARKER, super::shard::SHARD_FILE];
 
 /// A results folder being written (see the module docs).
 #[derive(Debug)]
@@ -58,7 +58,7 @@ fn check_target(target: &Path, force: bool) -> Result<(), EvalError> {
     if !RESULT_FILES.iter().any(|f| target.join(f).exists()) {
         return Err(EvalError::OutputExists {
             path: target.display().to_string(),
-            why: "it does not look like a results folder (no metrics.json, report.md or INCOMPLETE), so --force will not remove it".into(),
+            why: "it does not look like a results folder (no metrics.json, report.md, shard.json or INCOMPLETE), so --force will not remove it".into(),
         });
     }
     Ok(())
