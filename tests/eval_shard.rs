@@ -1,0 +1,293 @@
+//! Sharded evaluation with the real binary: a small suite run as 3 shards in 3 processes and
+//! merged equals one unsharded evaluation (apart from timing fields); merge refuses
+//! mismatched, missing and duplicated shards.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+use canal_sim::metrics::{standard_metrics, strip_timing};
+use serde_json::Value;
+
+const EXE: &str = env!("CARGO_BIN_EXE_ra-mpcc");
+
+/// Two short scenarios (25 s and 20 s simulated), the two cheaper planners, 1 run: 4 runs.
+const HEAD_ON: &str = r#"
+name = "shard_head_on"
+encounter = "head_on"
+map = "builtin:straight_canal"
+duration = 25.0
+[ego]
+start = { x = 5.0, y = 15.5, heading = 0.0, speed = 1.0 }
+waypoints = [[5.0, 15.5], [40.0, 15.5]]
+reference_speed = 1.2
+[[vessels]]
+name = "motorboat"
+length = 6.5
+width = 2.3
+[vessels.generated]
+route = [[45.0, 18.0], [0.0, 18.0]]
+speed = 1.5
+seed = 4
+[variation]
+start_time_shift = 2.0
+position_shift = 0.5
+speed_scale = 0.1
+"#;
+
+const OVERTAKE: &str = r#"
+name = "shard_overtake"
+encounter = "overtaking"
+map = "builtin:straight_canal"
+duration = 20.0
+[ego]
+start = { x = 5.0, y = 15.5, heading = 0.0, speed = 1.0 }
+waypoints = [[5.0, 15.5], [40.0, 15.5]]
+reference_speed = 1.2
+[[vessels]]
+name = "rowing_boat"
+length = 3.0
+width = 1.0
+[vessels.generated]
+route = [[12.0, 15.0], [60.0, 15.0]]
+speed = 0.5
+seed = 2
+"#;
+
+fn evaluate_args(suite: &Path) -> Vec<String> {
+    ["evaluate", "--no-multi", "--runs", "1", "--methods", "bfs-nmpc,lmpcc", "--threads", "1", "--seed", "3", "--suite"].iter().map(|s| s.to_string()).chain([suite.display().to_string()]).collect()
+}
+
+fn run(args: &[String]) -> std::process::Output {
+    Command::new(EXE).args(args).output().unwrap()
+}
+
+fn ok(o: &std::process::Output) {
+    assert!(o.status.success(), "stdout: {}\nstderr: {}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+}
+
+/// The shard results and the unsharded results, computed once for all tests of this file.
+struct Fixture {
+    _tmp: tempfile::TempDir,
+    root: PathBuf,
+    shards: Vec<PathBuf>,
+    unsharded: PathBuf,
+}
+
+fn fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let tmp = tempfile::tempdir().unwrap();
+        let root = tmp.path().to_path_buf();
+        let suite = root.join("suite");
+        std::fs::create_dir_all(&suite).unwrap();
+        std::fs::write(suite.join("a_head_on.toml"), HEAD_ON).unwrap();
+        std::fs::write(suite.join("b_overtake.toml"), OVERTAKE).unwrap();
+        // Three shards in three processes (at once, as a job array would run them).
+        let shards: Vec<PathBuf> = (1..=3).map(|i| root.join(format!("shard-{i}-of-3"))).collect();
+        let children: Vec<_> = shards
+            .iter()
+            .enumerate()
+            .map(|(i, out)| {
+                let mut a = evaluate_args(&suite);
+                a.extend(["--shard".into(), format!("{}/3", i + 1), "--out".into(), out.display().to_string()]);
+                Command::new(EXE).args(&a).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap()
+            })
+            .collect();
+        for c in children {
+            ok(&c.wait_with_output().unwrap());
+        }
+        let unsharded = root.join("unsharded");
+        let mut a = evaluate_args(&suite);
+        a.extend(["--out".into(), unsharded.display().to_string()]);
+        ok(&run(&a));
+        Fixture { _tmp: tmp, root, shards, unsharded }
+    })
+}
+
+fn merge(out: &Path, shards: &[PathBuf]) -> std::process::Output {
+    let mut a: Vec<String> = vec!["merge".into(), "--out".into(), out.display().to_string()];
+    a.extend(shards.iter().map(|s| s.display().to_string()));
+    run(&a)
+}
+
+fn files(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir).map(|rd| rd.map(|e| e.unwrap().file_name().to_string_lossy().to_string()).collect()).unwrap_or_default();
+    v.sort();
+    v
+}
+
+fn json(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// report.md with the timing cells blanked: the cells of the timing metrics' columns (found by
+/// their headers, from the metric set) and the wall-time line of the Timing section.
+fn report_without_timing(path: &Path) -> String {
+    let timing_headers: Vec<String> = standard_metrics().iter().filter(|m| m.is_timing()).filter_map(|m| m.column()).map(|c| c.header).collect();
+    assert!(!timing_headers.is_empty());
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut out = Vec::new();
+    let mut timing_cols: Vec<usize> = Vec::new();
+    for line in text.lines() {
+        if line.starts_with('|') {
+            let cells: Vec<&str> = line.trim_matches('|').split('|').map(str::trim).collect();
+            if cells.iter().any(|c| timing_headers.iter().any(|h| h == c)) {
+                timing_cols = cells.iter().enumerate().filter(|(_, c)| timing_headers.iter().any(|h| h == *c)).map(|(i, _)| i).collect();
+            }
+            let masked: Vec<String> = cells.iter().enumerate().map(|(i, c)| if timing_cols.contains(&i) && !c.starts_with("---") && !timing_headers.iter().any(|h| h == c) { "<t>".to_string() } else { c.to_string() }).collect();
+            out.push(masked.join("|"));
+        } else {
+            timing_cols.clear();
+            out.push(if line.contains("wall time per run") { "<timing line>".into() } else { line.to_string() });
+        }
+    }
+    out.join("\n")
+}
+
+#[test]
+fn three_shards_in_three_processes_merge_into_the_unsharded_evaluation() {
+    let f = fixture();
+    // Every run in exactly one shard, each shard owning some.
+    let mut owned = Vec::new();
+    for s in &f.shards {
+        let r = json(&s.join("shard.json"));
+        assert_eq!(r["manifest"]["shard"]["count"], 3);
+        assert!(!s.join("metrics.json").exists() && !s.join("report.md").exists(), "a shard writes no partial report");
+        let runs = files(&s.join("runs"));
+        assert!(!runs.is_empty(), "{} ran nothing", s.display());
+        owned.extend(runs);
+    }
+    owned.sort();
+    assert_eq!(owned, files(&f.unsharded.join("runs")), "the shards' runs partition the suite's runs");
+
+    let merged = f.root.join("merged");
+    ok(&merge(&merged, &f.shards));
+    // Same files everywhere.
+    assert_eq!(files(&merged), files(&f.unsharded));
+    for sub in ["runs", "timing", "figures"] {
+        assert_eq!(files(&merged.join(sub)), files(&f.unsharded.join(sub)), "{sub}/");
+    }
+    // Run files and figures byte for byte (both are deterministic).
+    for sub in ["runs", "figures"] {
+        for name in files(&f.unsharded.join(sub)) {
+            assert!(std::fs::read(merged.join(sub).join(&name)).unwrap() == std::fs::read(f.unsharded.join(sub).join(&name)).unwrap(), "{sub}/{name} differs");
+        }
+    }
+    // metrics.json with timing stripped, report.md with timing cells blanked.
+    let (mut a, mut b) = (json(&merged.join("metrics.json")), json(&f.unsharded.join("metrics.json")));
+    assert_eq!(a["runs"].as_array().unwrap().len(), 4);
+    strip_timing(&mut a);
+    strip_timing(&mut b);
+    assert_eq!(a, b, "metrics.json (timing stripped)");
+    assert_eq!(report_without_timing(&merged.join("report.md")), report_without_timing(&f.unsharded.join("report.md")));
+    // The merged timing is the shards' measured timing (not made up).
+    let t: Value = json(&merged.join("timing").join(files(&merged.join("timing"))[0].clone()));
+    assert!(t["wall_s"].as_f64().unwrap() > 0.0);
+}
+
+/// A copy of a shard folder with its manifest edited.
+fn forged(f: &Fixture, shard: usize, name: &str, edit: impl Fn(&mut Value)) -> PathBuf {
+    let src = &f.shards[shard];
+    let dst = f.root.join(name);
+    let _ = std::fs::remove_dir_all(&dst);
+    copy_dir(src, &dst);
+    let mut v = json(&dst.join("shard.json"));
+    edit(&mut v);
+    std::fs::write(dst.join("shard.json"), serde_json::to_string(&v).unwrap()).unwrap();
+    dst
+}
+
+fn copy_dir(src: &Path, dst: &Path) {
+    std::fs::create_dir_all(dst).unwrap();
+    for e in std::fs::read_dir(src).unwrap() {
+        let e = e.unwrap();
+        if e.path().is_dir() {
+            copy_dir(&e.path(), &dst.join(e.file_name()));
+        } else {
+            std::fs::copy(e.path(), dst.join(e.file_name())).unwrap();
+        }
+    }
+}
+
+fn merge_error(f: &Fixture, name: &str, shards: &[PathBuf]) -> String {
+    let out = f.root.join(name);
+    let o = merge(&out, shards);
+    assert!(!o.status.success(), "merge of {shards:?} should fail");
+    assert!(!out.exists(), "a refused merge writes nothing");
+    assert!(!f.root.read_dir().unwrap().any(|e| e.unwrap().file_name().to_string_lossy().contains(&format!(".{name}.incomplete"))), "nor a staging folder");
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+#[test]
+fn merge_refuses_shards_of_different_settings_seeds_suites_or_commits() {
+    let f = fixture();
+    let cases: [(&str, &str, fn(&mut Value)); 4] = [
+        ("seed", "seed", |v| v["manifest"]["seed"] = Value::from(99)),
+        ("methods", "settings.methods", |v| v["manifest"]["settings"]["methods"] = serde_json::json!(["bfs-nmpc"])),
+        ("suite", "suite.files_hash", |v| v["manifest"]["suite"]["files_hash"] = Value::from("0000000000000000")),
+        ("commit", "build.commit", |v| v["manifest"]["build"]["commit"] = Value::from("0123456789abcdef0123456789abcdef01234567")),
+    ];
+    for (name, field, edit) in cases {
+        let other = forged(f, 1, &format!("forged-{name}"), edit);
+        let e = merge_error(f, &format!("merged-{name}"), &[f.shards[0].clone(), other, f.shards[2].clone()]);
+        assert!(e.contains(&format!("disagree on `{field}`")), "{name}: {e}");
+        assert!(e.contains(&format!("forged-{name}")), "the error names the shard folder: {e}");
+    }
+    // A different shard count.
+    let other = forged(f, 1, "forged-count", |v| v["manifest"]["shard"]["count"] = Value::from(4));
+    let e = merge_error(f, "merged-count", &[f.shards[0].clone(), other, f.shards[2].clone()]);
+    assert!(e.contains("disagree on `shard count`"), "{e}");
+}
+
+#[test]
+fn merge_refuses_a_missing_or_duplicated_shard() {
+    let f = fixture();
+    let e = merge_error(f, "merged-missing", &[f.shards[0].clone(), f.shards[2].clone()]);
+    assert!(e.contains("shard(s) 2/3 of 3 missing"), "{e}");
+    let e = merge_error(f, "merged-dup", &[f.shards[0].clone(), f.shards[1].clone(), f.shards[1].clone(), f.shards[2].clone()]);
+    assert!(e.contains("shard 2/3 is given twice"), "{e}");
+    // A shard relabelled as another: two shards claim index 1.
+    let relabelled = forged(f, 1, "forged-index", |v| v["manifest"]["shard"]["index"] = Value::from(1));
+    let e = merge_error(f, "merged-relabelled", &[f.shards[0].clone(), relabelled, f.shards[2].clone()]);
+    assert!(e.contains("shard 1/3 is given twice"), "{e}");
+    // A shard that lost a run.
+    let lost = forged(f, 2, "forged-lost", |v| {
+        v["runs"].as_array_mut().unwrap().pop();
+    });
+    let e = merge_error(f, "merged-lost", &[f.shards[0].clone(), f.shards[1].clone(), lost]);
+    assert!(e.contains("does not hold exactly its part of the plan"), "{e}");
+    // Not a shard result at all.
+    let e = merge_error(f, "merged-not-shard", &[f.shards[0].clone(), f.shards[1].clone(), f.unsharded.clone()]);
+    assert!(e.contains("not a shard result"), "{e}");
+}
+
+#[test]
+fn shard_specs_are_validated_and_the_plan_is_balanced() {
+    use canal_sim::eval::shard::{plan_suites, CostModel, ShardSpec};
+    for bad in ["0/3", "4/3", "1/0", "3", "a/b", "1/3/4"] {
+        assert!(bad.parse::<ShardSpec>().is_err(), "{bad}");
+        let o = run(&["evaluate".into(), "--shard".into(), bad.into(), "--out".into(), fixture().root.join("never").display().to_string()]);
+        assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("i/n"), "{bad}: {}", String::from_utf8_lossy(&o.stderr));
+    }
+    assert_eq!("2/3".parse::<ShardSpec>().unwrap(), ShardSpec { index: 2, count: 3 });
+    // The paper suite, 10 runs, 3 methods, K = 1 and 4, as 7 shards: every item once, loads
+    // within one item's cost of each other, the same plan from every shard.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let opts = canal_sim::eval::EvalOptions { suite_dir: root.join("scenarios/paper"), cpu_slowdowns: vec![1.0, 4.0], ..Default::default() };
+    let multi = canal_sim::eval::EvalOptions { suite_dir: root.join("scenarios/multi"), methods: vec!["ra-mpcc".into()], ..opts.clone() };
+    let plans: Vec<_> = (1..=7).map(|i| plan_suites(&[&opts, &multi], ShardSpec { index: i, count: 7 }, &CostModel::default()).unwrap()).collect();
+    for p in &plans {
+        assert_eq!(p.iter().map(|a| &a.plan).collect::<Vec<_>>(), plans[0].iter().map(|a| &a.plan).collect::<Vec<_>>());
+    }
+    let items: Vec<_> = plans[0].iter().flat_map(|a| a.plan.iter()).collect();
+    assert_eq!(items.len(), 8 * 3 * 10 * 2 + 3 * 10 * 2);
+    let mut loads = [0.0; 7];
+    for it in &items {
+        assert!((1..=7).contains(&it.shard));
+        loads[it.shard - 1] += it.cost;
+    }
+    let max_item = items.iter().map(|i| i.cost).fold(0.0, f64::max);
+    let (lo, hi) = (loads.iter().cloned().fold(f64::INFINITY, f64::min), loads.iter().cloned().fold(0.0, f64::max));
+    assert!(hi - lo <= max_item, "loads {loads:?}, largest item {max_item}");
+}
