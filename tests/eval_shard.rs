@@ -9,50 +9,8 @@ use std::sync::OnceLock;
 use canal_sim::metrics::{standard_metrics, strip_timing};
 use serde_json::Value;
 
-const EXE: &str = env!("CARGO_BIN_EXE_ra-mpcc");
-
-/// Two short scenarios (25 s and 20 s simulated), the two cheaper planners, 1 run: 4 runs.
-const HEAD_ON: &str = r#"
-name = "shard_head_on"
-encounter = "head_on"
-map = "builtin:straight_canal"
-duration = 25.0
-[ego]
-start = { x = 5.0, y = 15.5, heading = 0.0, speed = 1.0 }
-waypoints = [[5.0, 15.5], [40.0, 15.5]]
-reference_speed = 1.2
-[[vessels]]
-name = "motorboat"
-length = 6.5
-width = 2.3
-[vessels.generated]
-route = [[45.0, 18.0], [0.0, 18.0]]
-speed = 1.5
-seed = 4
-[variation]
-start_time_shift = 2.0
-position_shift = 0.5
-speed_scale = 0.1
-"#;
-
-const OVERTAKE: &str = r#"
-name = "shard_overtake"
-encounter = "overtaking"
-map = "builtin:straight_canal"
-duration = 20.0
-[ego]
-start = { x = 5.0, y = 15.5, heading = 0.0, speed = 1.0 }
-waypoints = [[5.0, 15.5], [40.0, 15.5]]
-reference_speed = 1.2
-[[vessels]]
-name = "rowing_boat"
-length = 3.0
-width = 1.0
-[vessels.generated]
-route = [[12.0, 15.0], [60.0, 15.0]]
-speed = 0.5
-seed = 2
-"#;
+mod shard_support;
+use shard_support::{files, json, ok, EXE, HEAD_ON, OVERTAKE};
 
 fn evaluate_args(suite: &Path) -> Vec<String> {
     ["evaluate", "--no-multi", "--runs", "1", "--methods", "bfs-nmpc,lmpcc", "--threads", "1", "--seed", "3", "--suite"].iter().map(|s| s.to_string()).chain([suite.display().to_string()]).collect()
@@ -60,10 +18,6 @@ fn evaluate_args(suite: &Path) -> Vec<String> {
 
 fn run(args: &[String]) -> std::process::Output {
     Command::new(EXE).args(args).output().unwrap()
-}
-
-fn ok(o: &std::process::Output) {
-    assert!(o.status.success(), "stdout: {}\nstderr: {}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
 }
 
 /// The shard results and the unsharded results, computed once for all tests of this file.
@@ -79,10 +33,7 @@ fn fixture() -> &'static Fixture {
     F.get_or_init(|| {
         let tmp = tempfile::tempdir().unwrap();
         let root = tmp.path().to_path_buf();
-        let suite = root.join("suite");
-        std::fs::create_dir_all(&suite).unwrap();
-        std::fs::write(suite.join("a_head_on.toml"), HEAD_ON).unwrap();
-        std::fs::write(suite.join("b_overtake.toml"), OVERTAKE).unwrap();
+        let suite = shard_support::suite(&root, &[("a_head_on.toml", HEAD_ON), ("b_overtake.toml", OVERTAKE)]);
         // Three shards in three processes (at once, as a job array would run them).
         let shards: Vec<PathBuf> = (1..=3).map(|i| root.join(format!("shard-{i}-of-3"))).collect();
         let children: Vec<_> = shards
@@ -109,16 +60,6 @@ fn merge(out: &Path, shards: &[PathBuf]) -> std::process::Output {
     let mut a: Vec<String> = vec!["merge".into(), "--out".into(), out.display().to_string()];
     a.extend(shards.iter().map(|s| s.display().to_string()));
     run(&a)
-}
-
-fn files(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir).map(|rd| rd.map(|e| e.unwrap().file_name().to_string_lossy().to_string()).collect()).unwrap_or_default();
-    v.sort();
-    v
-}
-
-fn json(path: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 /// report.md with the timing cells blanked: the cells of the timing metrics' columns (found by
