@@ -10,10 +10,14 @@ use canal_sim::metrics::{standard_metrics, strip_timing};
 use serde_json::Value;
 
 mod shard_support;
-use shard_support::{files, json, ok, EXE, HEAD_ON, OVERTAKE};
+use shard_support::{files, json, ok, EXE, HEAD_ON, OVERTAKE, TWO_ROBOATS};
 
-fn evaluate_args(suite: &Path) -> Vec<String> {
-    ["evaluate", "--no-multi", "--runs", "1", "--methods", "bfs-nmpc,lmpcc", "--threads", "1", "--seed", "3", "--suite"].iter().map(|s| s.to_string()).chain([suite.display().to_string()]).collect()
+/// The paper-suite stand-in (2 scenarios x 2 methods x 1 run) and the multi-vessel stand-in
+/// (1 scenario, RA-MPCC on both Roboats): 5 runs.
+fn evaluate_args(suite: &Path, multi: &Path) -> Vec<String> {
+    let mut a: Vec<String> = ["evaluate", "--runs", "1", "--methods", "bfs-nmpc,lmpcc", "--threads", "1", "--seed", "3"].iter().map(|s| s.to_string()).collect();
+    a.extend(["--suite".into(), suite.display().to_string(), "--multi-suite".into(), multi.display().to_string()]);
+    a
 }
 
 fn run(args: &[String]) -> std::process::Output {
@@ -34,13 +38,16 @@ fn fixture() -> &'static Fixture {
         let tmp = tempfile::tempdir().unwrap();
         let root = tmp.path().to_path_buf();
         let suite = shard_support::suite(&root, &[("a_head_on.toml", HEAD_ON), ("b_overtake.toml", OVERTAKE)]);
+        let multi = root.join("multi_suite");
+        std::fs::create_dir_all(&multi).unwrap();
+        std::fs::write(multi.join("two_roboats.toml"), TWO_ROBOATS).unwrap();
         // Three shards in three processes (at once, as a job array would run them).
         let shards: Vec<PathBuf> = (1..=3).map(|i| root.join(format!("shard-{i}-of-3"))).collect();
         let children: Vec<_> = shards
             .iter()
             .enumerate()
             .map(|(i, out)| {
-                let mut a = evaluate_args(&suite);
+                let mut a = evaluate_args(&suite, &multi);
                 a.extend(["--shard".into(), format!("{}/3", i + 1), "--out".into(), out.display().to_string()]);
                 Command::new(EXE).args(&a).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap()
             })
@@ -49,7 +56,7 @@ fn fixture() -> &'static Fixture {
             ok(&c.wait_with_output().unwrap());
         }
         let unsharded = root.join("unsharded");
-        let mut a = evaluate_args(&suite);
+        let mut a = evaluate_args(&suite, &multi);
         a.extend(["--out".into(), unsharded.display().to_string()]);
         ok(&run(&a));
         Fixture { _tmp: tmp, root, shards, unsharded }
@@ -91,37 +98,56 @@ fn three_shards_in_three_processes_merge_into_the_unsharded_evaluation() {
     let f = fixture();
     // Every run in exactly one shard, each shard owning some.
     let mut owned = Vec::new();
+    let mut owned_multi = Vec::new();
     for s in &f.shards {
         let r = json(&s.join("shard.json"));
         assert_eq!(r["manifest"]["shard"]["count"], 3);
         assert!(!s.join("metrics.json").exists() && !s.join("report.md").exists(), "a shard writes no partial report");
         let runs = files(&s.join("runs"));
-        assert!(!runs.is_empty(), "{} ran nothing", s.display());
+        owned_multi.extend(files(&s.join("multi/runs")));
+        assert!(!runs.is_empty() || !files(&s.join("multi/runs")).is_empty(), "{} ran nothing", s.display());
         owned.extend(runs);
     }
     owned.sort();
     assert_eq!(owned, files(&f.unsharded.join("runs")), "the shards' runs partition the suite's runs");
+    assert_eq!(owned_multi, files(&f.unsharded.join("multi/runs")), "and the multi-vessel suite's");
 
     let merged = f.root.join("merged");
     ok(&merge(&merged, &f.shards));
     // Same files everywhere.
     assert_eq!(files(&merged), files(&f.unsharded));
+    // The multi-vessel suite: the same files, each a copy of its shard's. Its runs are not
+    // compared with the unsharded evaluation's: a run with a second controlled vessel is not
+    // bit-reproducible across processes yet (differences ~1e-10 m from the first control
+    // period, also between two unsharded evaluations: a determinism bug outside the sharding).
     for sub in ["runs", "timing", "figures"] {
-        assert_eq!(files(&merged.join(sub)), files(&f.unsharded.join(sub)), "{sub}/");
-    }
-    // Run files and figures byte for byte (both are deterministic).
-    for sub in ["runs", "figures"] {
-        for name in files(&f.unsharded.join(sub)) {
-            assert!(std::fs::read(merged.join(sub).join(&name)).unwrap() == std::fs::read(f.unsharded.join(sub).join(&name)).unwrap(), "{sub}/{name} differs");
+        let (m, u) = (merged.join("multi").join(sub), f.unsharded.join("multi").join(sub));
+        assert_eq!(files(&m), files(&u), "multi/{sub}/");
+        for name in files(&m) {
+            let owner = f.shards.iter().map(|s| s.join("multi").join(sub).join(&name)).find(|p| p.exists()).unwrap();
+            assert!(std::fs::read(m.join(&name)).unwrap() == std::fs::read(owner).unwrap(), "multi/{sub}/{name}");
         }
     }
-    // metrics.json with timing stripped, report.md with timing cells blanked.
-    let (mut a, mut b) = (json(&merged.join("metrics.json")), json(&f.unsharded.join("metrics.json")));
-    assert_eq!(a["runs"].as_array().unwrap().len(), 4);
-    strip_timing(&mut a);
-    strip_timing(&mut b);
-    assert_eq!(a, b, "metrics.json (timing stripped)");
-    assert_eq!(report_without_timing(&merged.join("report.md")), report_without_timing(&f.unsharded.join("report.md")));
+    assert_eq!(json(&merged.join("multi/metrics.json"))["runs"].as_array().unwrap().len(), 1);
+    for (suite, n_runs) in [("", 4)] {
+        let (m, u) = (merged.join(suite), f.unsharded.join(suite));
+        for sub in ["runs", "timing", "figures"] {
+            assert_eq!(files(&m.join(sub)), files(&u.join(sub)), "{suite}/{sub}/");
+        }
+        // Run files and figures byte for byte (both are deterministic).
+        for sub in ["runs", "figures"] {
+            for name in files(&u.join(sub)) {
+                assert!(std::fs::read(m.join(sub).join(&name)).unwrap() == std::fs::read(u.join(sub).join(&name)).unwrap(), "{suite}/{sub}/{name} differs");
+            }
+        }
+        // metrics.json with timing stripped, report.md with timing cells blanked.
+        let (mut a, mut b) = (json(&m.join("metrics.json")), json(&u.join("metrics.json")));
+        assert_eq!(a["runs"].as_array().unwrap().len(), n_runs);
+        strip_timing(&mut a);
+        strip_timing(&mut b);
+        assert_eq!(a, b, "{suite}/metrics.json (timing stripped)");
+        assert_eq!(report_without_timing(&m.join("report.md")), report_without_timing(&u.join("report.md")), "{suite}/report.md");
+    }
     // The merged timing is the shards' measured timing (not made up).
     let t: Value = json(&merged.join("timing").join(files(&merged.join("timing"))[0].clone()));
     assert!(t["wall_s"].as_f64().unwrap() > 0.0);

@@ -49,6 +49,24 @@ speed = 0.5
 seed = 2
 "#;
 
+/// Two Roboats crossing, both controlled (the CLI's multi-vessel suite runs RA-MPCC on both).
+pub const TWO_ROBOATS: &str = r#"
+name = "shard_two_roboats"
+encounter = "crossing_starboard"
+map = "builtin:canal_crossing"
+duration = 12.0
+[ego]
+start = { x = 35.0, y = 50.0, heading = 0.0, speed = 1.0 }
+waypoints = [[35.0, 50.0], [65.0, 50.0]]
+reference_speed = 1.2
+[[vessels]]
+name = "roboat_b"
+[vessels.controlled]
+start = { x = 52.0, y = 40.0, heading = 1.5708, speed = 1.0 }
+waypoints = [[52.0, 40.0], [52.0, 65.0]]
+reference_speed = 1.2
+"#;
+
 /// A suite folder `root/suite` with these (file name, text) scenarios.
 pub fn suite(root: &Path, files: &[(&str, &str)]) -> PathBuf {
     let dir = root.join("suite");
