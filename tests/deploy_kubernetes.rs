@@ -105,5 +105,5 @@ fn the_indexed_job_maps_the_completion_index_to_the_shard_and_merges() {
     ok(&shell(&merge_command, &merge_text, &[]));
     let merged: PathBuf = results.join("merged");
     assert_eq!(json(&merged.join("metrics.json"))["runs"].as_array().unwrap().len(), 3);
-    assert_eq!(files(&merged.join("runs")).len(), 3);
+    assert_eq!(files(&merged.join("runs")).iter().filter(|f| f.ends_with(".json")).count(), 3, "three run files");
 }

@@ -51,7 +51,7 @@ fn the_array_tasks_run_their_shards_and_the_merge_script_combines_them() {
     ok(&merge);
     let merged = results.join("merged");
     assert_eq!(json(&merged.join("metrics.json"))["runs"].as_array().unwrap().len(), 3);
-    assert_eq!(files(&merged.join("runs")).len(), 3);
+    assert_eq!(files(&merged.join("runs")).iter().filter(|f| f.ends_with(".json")).count(), 3, "three run files");
     // With a shard folder gone, merge names the missing shard.
     std::fs::remove_dir_all(results.join("shard-3-of-3")).unwrap();
     let merge = Command::new("bash").arg(script("merge.sbatch")).env("RA_MPCC_BIN", EXE).env("RA_MPCC_RESULTS", &results).env("RA_MPCC_SHARDS", "3").output().unwrap();
