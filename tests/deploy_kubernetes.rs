@@ -84,7 +84,7 @@ fn the_indexed_job_maps_the_completion_index_to_the_shard_and_merges() {
     let results = tmp.path().join("results");
     let bin_dir = Path::new(EXE).parent().unwrap();
     let path = format!("{}:{}", bin_dir.display(), std::env::var("PATH").unwrap_or_default());
-    let eval_args = format!("--suite {} --no-multi --no-plots --runs 3 --methods bfs-nmpc --threads 1", suite.display());
+    let eval_args = format!("--suite {} --no-multi --no-plots --runs 3 --cpu-slowdown 1 --methods bfs-nmpc --threads 1", suite.display());
     let shell = |cmd: &[String], text: &str, extra: &[(&str, String)]| {
         let mut p = Command::new(&cmd[0]);
         p.args(&cmd[1..]).arg(text).current_dir(root()).env("PATH", &path);

@@ -19,7 +19,7 @@ fn the_array_tasks_run_their_shards_and_the_merge_script_combines_them() {
     let task = |id: &str, extra: &[(&str, &str)]| {
         let mut p = Command::new("bash");
         p.arg(script("eval-array.sbatch"))
-            .args(["--suite", &suite.display().to_string(), "--no-multi", "--no-plots", "--runs", "3", "--methods", "bfs-nmpc"])
+            .args(["--suite", &suite.display().to_string(), "--no-multi", "--no-plots", "--runs", "3", "--cpu-slowdown", "1", "--methods", "bfs-nmpc"])
             .env("RA_MPCC_BIN", EXE)
             .env("RA_MPCC_RESULTS", &results)
             .env("SLURM_ARRAY_JOB_ID", "4242")

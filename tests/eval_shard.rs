@@ -15,7 +15,7 @@ use shard_support::{files, json, ok, EXE, HEAD_ON, OVERTAKE, TWO_ROBOATS};
 /// The paper-suite stand-in (2 scenarios x 2 methods x 1 run) and the multi-vessel stand-in
 /// (1 scenario, RA-MPCC on both Roboats): 5 runs.
 fn evaluate_args(suite: &Path, multi: &Path) -> Vec<String> {
-    let mut a: Vec<String> = ["evaluate", "--runs", "1", "--methods", "bfs-nmpc,lmpcc", "--threads", "1", "--seed", "3"].iter().map(|s| s.to_string()).collect();
+    let mut a: Vec<String> = ["evaluate", "--runs", "1", "--methods", "bfs-nmpc,lmpcc", "--threads", "1", "--seed", "3", "--cpu-slowdown", "1"].iter().map(|s| s.to_string()).collect();
     a.extend(["--suite".into(), suite.display().to_string(), "--multi-suite".into(), multi.display().to_string()]);
     a
 }
