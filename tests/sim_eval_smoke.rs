@@ -5,51 +5,9 @@ mod sim_support;
 
 use canal_sim::eval::{run_single, run_suite, EvalError, EvalOptions, MethodRegistry};
 use canal_sim::simulator::{Controller, RunRecord};
-use sim_support::PdController;
+use sim_support::{PdController, HEAD_ON, TWO_ROBOATS};
 
-const HEAD_ON: &str = r#"
-name = "smoke_head_on"
-encounter = "head_on"
-map = "builtin:straight_canal"
-duration = 25.0
-[ego]
-start = { x = 5.0, y = 15.5, heading = 0.0, speed = 1.0 }
-waypoints = [[5.0, 15.5], [40.0, 15.5]]
-reference_speed = 1.2
-[[vessels]]
-name = "motorboat"
-length = 6.5
-width = 2.3
-[vessels.generated]
-route = [[45.0, 18.0], [0.0, 18.0]]
-speed = 1.5
-seed = 4
-[variation]
-start_time_shift = 2.0
-position_shift = 0.5
-speed_scale = 0.1
-"#;
 
-const TWO_ROBOATS: &str = r#"
-name = "smoke_two_roboats"
-encounter = "crossing_starboard"
-map = "builtin:canal_crossing"
-duration = 20.0
-[ego]
-start = { x = 35.0, y = 50.0, heading = 0.0, speed = 1.0 }
-waypoints = [[35.0, 50.0], [65.0, 50.0]]
-reference_speed = 1.2
-[[vessels]]
-name = "roboat_b"
-[vessels.controlled]
-start = { x = 52.0, y = 36.0, heading = 1.5708, speed = 1.0 }
-waypoints = [[52.0, 36.0], [52.0, 65.0]]
-reference_speed = 1.2
-[disturbances]
-current = [0.02, 0.0]
-[disturbances.noise]
-position_std = 0.02
-"#;
 
 fn registry() -> MethodRegistry {
     let mut r = MethodRegistry::new();

@@ -3,32 +3,14 @@
 
 use std::path::{Path, PathBuf};
 
+#[path = "../sim_support/mod.rs"]
+mod sim_support;
+/// A 25 s head-on scenario (the evaluation tests' own).
+pub use sim_support::HEAD_ON;
+
 /// The real command line.
 pub const EXE: &str = env!("CARGO_BIN_EXE_ra-mpcc");
 
-/// Two short scenarios (25 s and 20 s simulated), the two cheaper planners, 1 run: 4 runs.
-pub const HEAD_ON: &str = r#"
-name = "shard_head_on"
-encounter = "head_on"
-map = "builtin:straight_canal"
-duration = 25.0
-[ego]
-start = { x = 5.0, y = 15.5, heading = 0.0, speed = 1.0 }
-waypoints = [[5.0, 15.5], [40.0, 15.5]]
-reference_speed = 1.2
-[[vessels]]
-name = "motorboat"
-length = 6.5
-width = 2.3
-[vessels.generated]
-route = [[45.0, 18.0], [0.0, 18.0]]
-speed = 1.5
-seed = 4
-[variation]
-start_time_shift = 2.0
-position_shift = 0.5
-speed_scale = 0.1
-"#;
 
 pub const OVERTAKE: &str = r#"
 name = "shard_overtake"
