@@ -183,6 +183,11 @@ pub fn target_dir_of(out_dir: &Path) -> PathBuf {
 mod tests {
     use super::*;
 
+    /// Serialises the tests that write an executable and then run it: a child forked by one
+    /// test while another still holds its script open for writing inherits that descriptor until
+    /// its exec, and running the script then fails with ETXTBSY ("Text file busy").
+    static EXEC_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
     #[cfg(unix)]
     fn fake_python(path: &Path, casadi: Option<&str>) {
         use std::os::unix::fs::PermissionsExt;
@@ -200,6 +205,7 @@ mod tests {
     #[cfg(unix)]
     #[test]
     fn an_existing_venv_with_the_pinned_casadi_is_reused_not_recreated() {
+        let _serial = EXEC_LOCK.lock().unwrap_or_else(|e| e.into_inner());
         let tmp = tempfile::tempdir().expect("tempdir");
         let base = tmp.path().join("base/python3");
         fake_python(&base, None);
@@ -217,6 +223,7 @@ mod tests {
     #[cfg(unix)]
     #[test]
     fn an_interpreter_with_the_pinned_casadi_is_used_directly() {
+        let _serial = EXEC_LOCK.lock().unwrap_or_else(|e| e.into_inner());
         let tmp = tempfile::tempdir().expect("tempdir");
         let base = tmp.path().join("python3");
         fake_python(&base, Some(CASADI_VERSION));
