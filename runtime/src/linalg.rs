@@ -102,6 +102,106 @@ pub fn dot2(x0: &[f64], x1: &[f64], y: &[f64]) -> (f64, f64) {
     ((s0 + a0[1]) + (a0[2] + a0[3]), (t0 + a1[1]) + (a1[2] + a1[3]))
 }
 
+/// The `P x Q` dot products `xs[a] . ys[b]` over `ys[0].len()` entries (result `[b][a]`),
+/// each summed exactly as [`dot`] sums it: a register block of a product `A^T B` in which
+/// every load of a column chunk serves `P` (or `Q`) dot products.
+#[inline(always)]
+fn dot_block<const P: usize, const Q: usize>(xs: [&[f64]; P], ys: [&[f64]; Q]) -> [[f64; P]; Q] {
+    let k = ys[0].len();
+    // Lanes (0, 1) and (2, 3) of the four partial sums of every dot product, two-lane vectors
+    // under explicit control (the auto-vectoriser shuffles lanes across the dot products).
+    let mut acc = [[[F2::zero(); 2]; P]; Q];
+    let full = k - k % 4;
+    let mut c = 0;
+    while c < full {
+        let mut xl = [[F2::zero(); 2]; P];
+        for a in 0..P {
+            let x = &xs[a][c..c + 4];
+            xl[a] = [F2::load(&x[..2]), F2::load(&x[2..])];
+        }
+        for b in 0..Q {
+            let y = &ys[b][c..c + 4];
+            let (y0, y1) = (F2::load(&y[..2]), F2::load(&y[2..]));
+            for a in 0..P {
+                acc[b][a][0] = acc[b][a][0].add_mul(xl[a][0], y0);
+                acc[b][a][1] = acc[b][a][1].add_mul(xl[a][1], y1);
+            }
+        }
+        c += 4;
+    }
+    let mut out = [[0.0f64; P]; Q];
+    for b in 0..Q {
+        for a in 0..P {
+            let [a0, a1] = acc[b][a][0].lanes();
+            let [a2, a3] = acc[b][a][1].lanes();
+            let mut s0 = a0;
+            for r in full..k {
+                s0 += xs[a][r] * ys[b][r];
+            }
+            out[b][a] = (s0 + a1) + (a2 + a3);
+        }
+    }
+    out
+}
+
+/// Two `f64` lanes with lane-wise IEEE operations: SSE2 (part of every x86_64 CPU, so no
+/// run-time dispatch) or two scalars elsewhere. Each lane's result is the scalar operation's,
+/// bit for bit, on every machine: `acc + x * y` is a rounded product then a rounded sum (no
+/// fused multiply-add).
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[derive(Clone, Copy)]
+struct F2(core::arch::x86_64::__m128d);
+
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+impl F2 {
+    #[inline(always)]
+    fn zero() -> Self {
+        // SAFETY (every intrinsic of this impl): SSE2 is enabled at compile time (cfg above),
+        // and the intrinsics only touch registers.
+        F2(unsafe { core::arch::x86_64::_mm_setzero_pd() })
+    }
+    /// The first two entries of `s` (`s.len() >= 2`).
+    #[inline(always)]
+    fn load(s: &[f64]) -> Self {
+        F2(unsafe { core::arch::x86_64::_mm_set_pd(s[1], s[0]) })
+    }
+    /// `self + x * y` lane by lane.
+    #[inline(always)]
+    fn add_mul(self, x: F2, y: F2) -> Self {
+        use core::arch::x86_64::{_mm_add_pd, _mm_mul_pd};
+        F2(unsafe { _mm_add_pd(self.0, _mm_mul_pd(x.0, y.0)) })
+    }
+    #[inline(always)]
+    fn lanes(self) -> [f64; 2] {
+        use core::arch::x86_64::{_mm_cvtsd_f64, _mm_unpackhi_pd};
+        unsafe { [_mm_cvtsd_f64(self.0), _mm_cvtsd_f64(_mm_unpackhi_pd(self.0, self.0))] }
+    }
+}
+
+#[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+#[derive(Clone, Copy)]
+struct F2([f64; 2]);
+
+#[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+impl F2 {
+    #[inline(always)]
+    fn zero() -> Self {
+        F2([0.0; 2])
+    }
+    #[inline(always)]
+    fn load(s: &[f64]) -> Self {
+        F2([s[0], s[1]])
+    }
+    #[inline(always)]
+    fn add_mul(self, x: F2, y: F2) -> Self {
+        F2([self.0[0] + x.0[0] * y.0[0], self.0[1] + x.0[1] * y.0[1]])
+    }
+    #[inline(always)]
+    fn lanes(self) -> [f64; 2] {
+        self.0
+    }
+}
+
 /// `y = beta * y + alpha * A^T x`, `A` is `m x n` (so `x` has `m` entries, `y` has `n`).
 #[inline]
 pub fn gemv_t(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
@@ -114,11 +214,22 @@ pub fn gemv_t(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y
     }
     let x = &x[..m];
     let y = &mut y[..n];
-    let mut cols = a[..m * n].chunks_exact(2 * m);
-    let mut ys = y.chunks_exact_mut(2);
+    let mut cols = a[..m * n].chunks_exact(4 * m);
+    let mut ys = y.chunks_exact_mut(4);
+    for (quad, yq) in (&mut cols).zip(&mut ys) {
+        let (c0, rest) = quad.split_at(m);
+        let (c1, rest) = rest.split_at(m);
+        let (c2, c3) = rest.split_at(m);
+        // dot(c_i, x): `dot` sums `x . col` and `col . x` alike (products commute).
+        let [d] = dot_block([c0, c1, c2, c3], [x]);
+        for (yj, dj) in yq.iter_mut().zip(d) {
+            *yj = if beta == 0.0 { alpha * dj } else { beta * *yj + alpha * dj };
+        }
+    }
+    let mut cols = cols.remainder().chunks_exact(2 * m);
+    let mut ys = ys.into_remainder().chunks_exact_mut(2);
     for (pair, yp) in (&mut cols).zip(&mut ys) {
         let (c0, c1) = pair.split_at(m);
-        // dot(c0, x), dot(c1, x): `dot` sums `x . col` and `col . x` alike (products commute).
         let (d0, d1) = dot2(c0, c1, x);
         yp[0] = if beta == 0.0 { alpha * d0 } else { beta * yp[0] + alpha * d0 };
         yp[1] = if beta == 0.0 { alpha * d1 } else { beta * yp[1] + alpha * d1 };
@@ -136,10 +247,14 @@ pub fn gemm_tn_sym(n: usize, k: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
     if k == 0 {
         return;
     }
-    let (a, c) = (&a[..k * n], &mut c[..n * n]);
-    for j in 0..n {
-        let bj = &b[j * k..j * k + k];
-        sym_column(n, k, j, a, bj, c, |d| d);
+    let (a, b, c) = (&a[..k * n], &b[..k * n], &mut c[..n * n]);
+    let mut j = 0;
+    while j + 1 < n {
+        sym_column_pair(n, k, j, a, &b[j * k..j * k + k], &b[(j + 1) * k..(j + 2) * k], c, |d| d);
+        j += 2;
+    }
+    if j < n {
+        sym_last(n, k, a, &b[j * k..j * k + k], c, |d| d);
     }
 }
 
@@ -152,35 +267,60 @@ pub fn syrk_tn(n: usize, k: usize, alpha: f64, a: &[f64], c: &mut [f64]) {
     }
     let a = &a[..k * n];
     let c = &mut c[..n * n];
-    for j in 0..n {
-        let aj = &a[j * k..j * k + k];
-        sym_column(n, k, j, a, aj, c, |d| alpha * d);
+    let mut j = 0;
+    while j + 1 < n {
+        sym_column_pair(n, k, j, a, &a[j * k..j * k + k], &a[(j + 1) * k..(j + 2) * k], c, |d| alpha * d);
+        j += 2;
+    }
+    if j < n {
+        sym_last(n, k, a, &a[j * k..j * k + k], c, |d| alpha * d);
     }
 }
 
-/// Column `j` of a symmetric product: for `i >= j`, `v = f(a_i . y)` (columns `a_i` of the
-/// `k x n` matrix `a`) is added to `c[i, j]` and, for `i != j`, to `c[j, i]`.
+/// Adds `v` to `c[i, j]` and, for `i != j`, to `c[j, i]` (`n x n`).
 #[inline(always)]
-fn sym_column(n: usize, k: usize, j: usize, a: &[f64], y: &[f64], c: &mut [f64], f: impl Fn(f64) -> f64) {
-    let mut i = j;
+fn sym_add(n: usize, c: &mut [f64], i: usize, j: usize, v: f64) {
+    c[i + j * n] += v;
+    if i != j {
+        c[j + i * n] += v;
+    }
+}
+
+/// Columns `j` and `j + 1` of a symmetric product: for `i >= j` (resp. `i >= j + 1`),
+/// `v = f(a_i . y0)` (resp. `f(a_i . y1)`) with the columns `a_i` of the `k x n` matrix `a`
+/// is added to `c[i, j]` and, off the diagonal, to `c[j, i]` (resp. column `j + 1`). Each
+/// dot product is the one of [`dot`]; 2 x 2 blocks share their column loads.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn sym_column_pair(n: usize, k: usize, j: usize, a: &[f64], y0: &[f64], y1: &[f64], c: &mut [f64], f: impl Fn(f64) -> f64) {
+    let col = |i: usize| &a[i * k..i * k + k];
+    // Diagonal block: (j, j), (j + 1, j), (j + 1, j + 1); a_j . y1 is not part of the product.
+    let [[d00, d10], [_, d11]] = dot_block([col(j), col(j + 1)], [y0, y1]);
+    sym_add(n, c, j, j, f(d00));
+    sym_add(n, c, j + 1, j, f(d10));
+    sym_add(n, c, j + 1, j + 1, f(d11));
+    let mut i = j + 2;
     while i + 1 < n {
-        let (d0, d1) = dot2(&a[i * k..i * k + k], &a[(i + 1) * k..(i + 1) * k + k], y);
-        for (ii, d) in [(i, d0), (i + 1, d1)] {
-            let v = f(d);
-            c[ii + j * n] += v;
-            if ii != j {
-                c[j + ii * n] += v;
-            }
-        }
+        let [[v00, v10], [v01, v11]] = dot_block([col(i), col(i + 1)], [y0, y1]);
+        sym_add(n, c, i, j, f(v00));
+        sym_add(n, c, i + 1, j, f(v10));
+        sym_add(n, c, i, j + 1, f(v01));
+        sym_add(n, c, i + 1, j + 1, f(v11));
         i += 2;
     }
     if i < n {
-        let v = f(dot(&a[i * k..i * k + k], y));
-        c[i + j * n] += v;
-        if i != j {
-            c[j + i * n] += v;
-        }
+        let [[v0], [v1]] = dot_block([col(i)], [y0, y1]);
+        sym_add(n, c, i, j, f(v0));
+        sym_add(n, c, i, j + 1, f(v1));
     }
+}
+
+/// The last column `n - 1` of a symmetric product (its diagonal entry only).
+#[inline(always)]
+fn sym_last(n: usize, k: usize, a: &[f64], y: &[f64], c: &mut [f64], f: impl Fn(f64) -> f64) {
+    let j = n - 1;
+    let v = f(dot(&a[j * k..j * k + k], y));
+    c[j + j * n] += v;
 }
 
 /// `C = beta * C + alpha * A B`, `A` is `m x k`, `B` is `k x n`, `C` is `m x n`.
@@ -256,8 +396,38 @@ pub fn gemm_tn(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], b
     if m == 0 {
         return;
     }
-    for (j, cj) in c[..m * n].chunks_exact_mut(m).enumerate() {
-        gemv_t(k, m, alpha, a, &b[j * k..j * k + k], beta, cj);
+    if k == 0 {
+        for j in 0..n {
+            gemv_t(k, m, alpha, a, &[], beta, &mut c[j * m..j * m + m]);
+        }
+        return;
+    }
+    let (a, b, c) = (&a[..m * k], &b[..k * n], &mut c[..m * n]);
+    let acol = |i: usize| &a[i * k..i * k + k];
+    let put = |c: &mut f64, d: f64| *c = if beta == 0.0 { alpha * d } else { beta * *c + alpha * d };
+    // 2 x 2 blocks of dot products (each summed as `gemv_t` sums it), then the odd column.
+    let mut j = 0;
+    while j + 1 < n {
+        let (b0, b1) = (&b[j * k..j * k + k], &b[(j + 1) * k..(j + 2) * k]);
+        let (c0, c1) = c[j * m..(j + 2) * m].split_at_mut(m);
+        let mut i = 0;
+        while i + 1 < m {
+            let [[v00, v10], [v01, v11]] = dot_block([acol(i), acol(i + 1)], [b0, b1]);
+            put(&mut c0[i], v00);
+            put(&mut c0[i + 1], v10);
+            put(&mut c1[i], v01);
+            put(&mut c1[i + 1], v11);
+            i += 2;
+        }
+        if i < m {
+            let [[v0], [v1]] = dot_block([acol(i)], [b0, b1]);
+            put(&mut c0[i], v0);
+            put(&mut c1[i], v1);
+        }
+        j += 2;
+    }
+    if j < n {
+        gemv_t(k, m, alpha, a, &b[j * k..j * k + k], beta, &mut c[j * m..j * m + m]);
     }
 }
 
@@ -271,14 +441,24 @@ pub fn syrk_tn_diag(n: usize, k: usize, a: &[f64], w: &[f64], c: &mut [f64]) {
     let a = &a[..k * n];
     let c = &mut c[..n * n];
     // column j of diag(w) A, once per column instead of once per pair
-    let mut wa = [0.0; 64];
-    if k <= wa.len() {
-        for j in 0..n {
-            let aj = &a[j * k..j * k + k];
-            for ((d, p), r) in wa.iter_mut().zip(aj).zip(w) {
+    let mut wa0 = [0.0; 64];
+    let mut wa1 = [0.0; 64];
+    if k <= wa0.len() {
+        let scale = |j: usize, wa: &mut [f64; 64]| {
+            for ((d, p), r) in wa.iter_mut().zip(&a[j * k..j * k + k]).zip(w) {
                 *d = p * r;
             }
-            sym_column(n, k, j, a, &wa[..k], c, |d| d);
+        };
+        let mut j = 0;
+        while j + 1 < n {
+            scale(j, &mut wa0);
+            scale(j + 1, &mut wa1);
+            sym_column_pair(n, k, j, a, &wa0[..k], &wa1[..k], c, |d| d);
+            j += 2;
+        }
+        if j < n {
+            scale(j, &mut wa0);
+            sym_last(n, k, a, &wa0[..k], c, |d| d);
         }
         return;
     }
@@ -584,7 +764,7 @@ mod tests {
     fn blocked_kernels_round_like_the_plain_loops() {
         // gemv_n (four columns per pass), gemv_t and syrk_tn (two dot products per pass) must
         // give bit for bit what one column / one dot product at a time gives.
-        for (m, n) in [(7, 11), (15, 11), (4, 7), (3, 1), (5, 4), (1, 3)] {
+        for (m, n) in [(7, 11), (15, 11), (4, 7), (3, 1), (5, 4), (1, 3), (7, 6), (12, 5), (12, 8), (4, 2)] {
             let a: alloc::vec::Vec<f64> = (0..m * n).map(|v| ((v * 37 % 101) as f64) * 0.013 - 0.6).collect();
             let xm: alloc::vec::Vec<f64> = (0..m).map(|v| 0.7 - v as f64 * 0.11).collect();
             let xn: alloc::vec::Vec<f64> = (0..n).map(|v| 0.3 + v as f64 * 0.17).collect();
@@ -622,6 +802,48 @@ mod tests {
                     let (p, q) = (i.max(j), i.min(j));
                     let v = 2.0 * dot(&a[p * m..p * m + m], &a[q * m..q * m + m]);
                     assert_eq!(c[i + j * n].to_bits(), (0.0 + v).to_bits());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn symmetric_products_round_like_one_dot_per_pair() {
+        // syrk_tn, syrk_tn_diag, gemm_tn_sym and gemm_tn (register blocks of dot products) must
+        // give bit for bit what one `dot` per output entry gives, for every parity of n and k.
+        for n in 1..=12 {
+            for k in [1, 2, 3, 4, 5, 7, 8, 11, 12, 13] {
+                let a: alloc::vec::Vec<f64> = (0..k * n).map(|v| ((v * 37 % 101) as f64) * 0.013 - 0.6).collect();
+                let b: alloc::vec::Vec<f64> = (0..k * n).map(|v| ((v * 53 % 89) as f64) * 0.021 - 0.9).collect();
+                let w: alloc::vec::Vec<f64> = (0..k).map(|v| 0.5 + v as f64 * 0.37).collect();
+                let c0: alloc::vec::Vec<f64> = (0..n * n).map(|v| (v % 7) as f64 * 0.1).collect();
+                let col = |m: &[f64], i: usize| m[i * k..i * k + k].to_vec();
+                let wcol = |i: usize| col(&a, i).iter().zip(&w).map(|(p, r)| p * r).collect::<alloc::vec::Vec<f64>>();
+                let mut s = c0.clone();
+                syrk_tn(n, k, -1.5, &a, &mut s);
+                let mut d = c0.clone();
+                syrk_tn_diag(n, k, &a, &w, &mut d);
+                let mut g = c0.clone();
+                gemm_tn_sym(n, k, &a, &b, &mut g);
+                for j in 0..n {
+                    for i in 0..n {
+                        let (p, q) = (i.max(j), i.min(j));
+                        let e = c0[i + j * n];
+                        assert_eq!(s[i + j * n].to_bits(), (e + -1.5 * dot(&col(&a, p), &col(&a, q))).to_bits());
+                        assert_eq!(d[i + j * n].to_bits(), (e + dot(&col(&a, p), &wcol(q))).to_bits());
+                        assert_eq!(g[i + j * n].to_bits(), (e + dot(&col(&a, p), &col(&b, q))).to_bits());
+                    }
+                }
+                for beta in [0.0, 1.0, 0.5] {
+                    let mut t = alloc::vec![0.25; n * n];
+                    gemm_tn(n, n, k, 1.5, &a, &b, beta, &mut t);
+                    for j in 0..n {
+                        for i in 0..n {
+                            let v = dot(&col(&a, i), &col(&b, j));
+                            let e = if beta == 0.0 { 1.5 * v } else { beta * 0.25 + 1.5 * v };
+                            assert_eq!(t[i + j * n].to_bits(), e.to_bits());
+                        }
+                    }
                 }
             }
         }
