@@ -47,11 +47,38 @@ pub fn gemv_n(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y
             *yi = v;
         }
     }
-    for (col, &xj) in cols.remainder().chunks_exact(m).zip(xs.remainder()) {
-        let s = alpha * xj;
-        for (yi, &aij) in y.iter_mut().zip(col) {
-            *yi += aij * s;
+    // The last 1-3 columns in one pass (each y_i again gets them one by one in column order).
+    let (rest, xr) = (cols.remainder(), xs.remainder());
+    match xr.len() {
+        3 => {
+            let (c0, rest) = rest.split_at(m);
+            let (c1, c2) = rest.split_at(m);
+            let (s0, s1, s2) = (alpha * xr[0], alpha * xr[1], alpha * xr[2]);
+            for (((yi, &a0), &a1), &a2) in y.iter_mut().zip(c0).zip(c1).zip(c2) {
+                let mut v = *yi;
+                v += a0 * s0;
+                v += a1 * s1;
+                v += a2 * s2;
+                *yi = v;
+            }
         }
+        2 => {
+            let (c0, c1) = rest.split_at(m);
+            let (s0, s1) = (alpha * xr[0], alpha * xr[1]);
+            for ((yi, &a0), &a1) in y.iter_mut().zip(c0).zip(c1) {
+                let mut v = *yi;
+                v += a0 * s0;
+                v += a1 * s1;
+                *yi = v;
+            }
+        }
+        1 => {
+            let s0 = alpha * xr[0];
+            for (yi, &a0) in y.iter_mut().zip(rest) {
+                *yi += a0 * s0;
+            }
+        }
+        _ => {}
     }
 }
 
