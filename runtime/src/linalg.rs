@@ -407,7 +407,29 @@ fn gemv_n2(m: usize, n: usize, alpha: f64, a: &[f64], x0: &[f64], x1: &[f64], be
             y1[i] = w;
         }
     }
-    for ((col, &p), &q) in cols.remainder().chunks_exact(m).zip(xs0.remainder()).zip(xs1.remainder()) {
+    let (rest, p, q) = (cols.remainder(), xs0.remainder(), xs1.remainder());
+    if p.len() == 3 {
+        // The last three columns in one pass (each entry gets them one by one in column order).
+        let (c0, rest) = rest.split_at(m);
+        let (c1, c2) = rest.split_at(m);
+        let (s0, s1, s2) = (alpha * p[0], alpha * p[1], alpha * p[2]);
+        let (t0, t1, t2) = (alpha * q[0], alpha * q[1], alpha * q[2]);
+        for i in 0..m {
+            let (a0, a1, a2) = (c0[i], c1[i], c2[i]);
+            let mut v = y0[i];
+            v += a0 * s0;
+            v += a1 * s1;
+            v += a2 * s2;
+            y0[i] = v;
+            let mut w = y1[i];
+            w += a0 * t0;
+            w += a1 * t1;
+            w += a2 * t2;
+            y1[i] = w;
+        }
+        return;
+    }
+    for ((col, &p), &q) in rest.chunks_exact(m).zip(p).zip(q) {
         let (s, t) = (alpha * p, alpha * q);
         for ((v, w), &aij) in y0.iter_mut().zip(y1.iter_mut()).zip(col) {
             *v += aij * s;
