@@ -26,6 +26,7 @@
 use super::data::StageData;
 use super::regularize::{regularize, RegWork};
 use super::riccati::{self, LqAccess, LqStage};
+use super::rows::RowCols;
 use super::{QpError, QpReport, QpSettings, QpStatus, Regularization};
 #[cfg(feature = "alloc")]
 use super::{OcpQp, QpSolution};
@@ -217,6 +218,8 @@ pub(crate) struct StageWork<'a> {
     res: StageResiduals<'a>,
     cond: Condensation<'a>,
     lq: LqStage<'a>,
+    /// The nonzero columns of `[C D]` (listed when a solve starts).
+    rows: RowCols<'a>,
     /// Convexified Hessian (Mirror, Project, Levenberg) when it differs from `qp.h`.
     hreg: &'a mut [f64],
     use_hreg: bool,
@@ -322,6 +325,7 @@ impl<'a> StageWork<'a> {
                 tmp: a.zeros(nz),
             },
             lq: LqStage::new(a, nx, nu, terminal),
+            rows: RowCols::new(a, ng, nz),
             hreg: a.zeros(nz * nz),
             use_hreg: false,
         }
@@ -720,6 +724,7 @@ impl<'a> QpSolverIn<'a> {
         for (k, w) in self.st.iter_mut().enumerate() {
             let (nu, ng, nz) = (w.nu, w.ng, w.nz);
             la::symmetrize(nz, w.qp.h);
+            w.rows.load(w.qp.cd);
             w.use_hreg = regularize(reg, eps, nz, w.qp.h, w.hreg, &mut self.reg);
             w.lq.u_shift = 0.0;
             for v in w.qp.g.iter() {
@@ -840,9 +845,9 @@ impl<'a> QpSolverIn<'a> {
     /// cold start or floored at it on a warm start; masked sides get `t = 1`, `lam = 0`.
     fn push_inside(&mut self, k: usize, floor: f64, keep_lam: bool) {
         let w = &mut self.st[k];
-        let (nz, ng) = (w.nz, w.ng);
+        let nz = w.nz;
         w.cond.rowv[..nz].copy_from_slice(&w.it.z);
-        la::gemv_n(ng, nz, 1.0, &w.qp.cd, &w.it.z, 0.0, &mut w.cond.rowv[nz..]);
+        w.rows.mul(w.qp.cd, w.it.z, &mut w.cond.rowv[nz..]);
         for i in 0..w.m {
             let (su, sl) = if i >= nz { (w.it.s_u[i - nz], w.it.s_l[i - nz]) } else { (0.0, 0.0) };
             if w.side.mu[i] != 0.0 {
@@ -877,7 +882,7 @@ impl<'a> QpSolverIn<'a> {
             let (prev, w) = cur.split_at_mut(k);
             let w = &mut w[0];
             let (ng, nz, m) = (w.ng, w.nz, w.m);
-            let (it, side, res, cond, qp, lq) = (&w.it, &w.side, &mut w.res, &mut w.cond, &w.qp, &mut w.lq);
+            let (it, side, res, cond, qp, lq, rows) = (&w.it, &w.side, &mut w.res, &mut w.cond, &w.qp, &mut w.lq, &mut w.rows);
             let z = &it.z[..nz];
             let (t_u, t_l, lam_u, lam_l) = (&it.t_u[..m], &it.t_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
             let (s_u, s_l, lam_su, lam_sl) = (&it.s_u[..ng], &it.s_l[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
@@ -886,7 +891,7 @@ impl<'a> QpSolverIn<'a> {
             // Row values and inequality residuals.
             let rowv = &mut cond.rowv[..m];
             rowv[..nz].copy_from_slice(z);
-            la::gemv_n(ng, nz, 1.0, qp.cd, z, 0.0, &mut rowv[nz..]);
+            rows.mul(qp.cd, z, &mut rowv[nz..]);
             let rowv = &*rowv;
             let (r_tu, r_tl) = (&mut res.r_tu[..m], &mut res.r_tl[..m]);
             let cd = &qp.cd[..ng * nz];
@@ -1079,7 +1084,7 @@ impl<'a> QpSolverIn<'a> {
             for i in w.nx..nz {
                 w.lq.hc[i + i * nz] += w.lq.u_shift;
             }
-            la::syrk_tn_diag(nz, ng, &w.qp.cd, &w.cond.w_row[nz..], &mut w.lq.hc);
+            w.rows.syrk_diag(w.qp.cd, &w.cond.w_row[nz..], w.lq.hc);
         }
     }
 
@@ -1164,7 +1169,7 @@ impl<'a> QpSolverIn<'a> {
             for ((g, r), q) in gc.iter_mut().zip(&res.r_z[..nz]).zip(&cond.q_row[..nz]) {
                 *g = r + q;
             }
-            la::gemv_t(ng, nz, 1.0, w.qp.cd, &cond.q_row[nz..], 1.0, gc);
+            w.rows.mul_t_add(w.qp.cd, &cond.q_row[nz..], gc);
         }
         riccati::solve(&mut self.st);
         for w in self.st.iter_mut() {
@@ -1172,7 +1177,7 @@ impl<'a> QpSolverIn<'a> {
             let (it, res, cond, side, step) = (&w.it, &w.res, &mut w.cond, &w.side, &mut w.step);
             let rowv = &mut cond.rowv[..m];
             rowv[..nz].copy_from_slice(step.z);
-            la::gemv_n(ng, nz, 1.0, w.qp.cd, step.z, 0.0, &mut rowv[nz..]);
+            w.rows.mul(w.qp.cd, step.z, &mut rowv[nz..]);
             let rowv = &*rowv;
             {
                 let (su_on, sl_on, rho_u, rho_l) = (&side.su_on[..ng], &side.sl_on[..ng], &cond.rho_u[..ng], &cond.rho_l[..ng]);
@@ -1256,7 +1261,7 @@ impl<'a> QpSolverIn<'a> {
             for i in 0..nz {
                 w.cond.tmp[i] += w.cond.q_row[i];
             }
-            la::gemv_t(ng, nz, 1.0, &w.qp.cd, &w.cond.q_row[nz..], 1.0, &mut w.cond.tmp);
+            w.rows.mul_t_add(w.qp.cd, &w.cond.q_row[nz..], w.cond.tmp);
             if k < n {
                 la::gemv_t(nx, nz, 1.0, &w.qp.ab, &w.step.pi, 1.0, &mut w.cond.tmp);
             }

@@ -397,5 +397,6 @@ mod data;
 mod ipm;
 mod regularize;
 mod riccati;
+mod rows;
 
 pub use ipm::{QpDims, QpSolver, QpSolverIn};

@@ -1,0 +1,178 @@
+//! Products with the general rows `[C D]` of a stage restricted to their nonzero columns.
+//!
+//! The rows of an optimal control problem usually touch a few components of `[x; u]` only
+//! (canal-bench: 3 of 11, the position and the heading), yet the interior-point iteration
+//! multiplies by `[C D]` five to eight times per iteration and forms `[C D]^T W [C D]` once.
+//! When a solve starts, the columns of `[C D]` that hold a nonzero are listed and copied side
+//! by side; the products then run over those columns only.
+//!
+//! Bit for bit the results are those of the dense kernels: with finite operands a zero
+//! column contributes products `+-0`, and every sum these kernels form starts at `+0` and is
+//! never `-0`, so leaving such a term out changes nothing; where the dense kernel would add
+//! a zero to an existing entry (`y + 0`, which turns `-0` into `+0`) that addition is kept.
+//! Non-finite operands (which the dense products would turn into NaN through `0 * inf`) take
+//! the dense path.
+
+use crate::linalg as la;
+use crate::mem::Arena;
+
+/// The nonzero columns of a stage's `[C D]` (`ng x nz`, column-major) and scratch.
+#[derive(Debug)]
+pub(crate) struct RowCols<'a> {
+    ng: usize,
+    nz: usize,
+    /// Indices of the nonzero columns (first `p` entries).
+    cols: &'a mut [usize],
+    p: usize,
+    /// Those columns side by side (`ng x p`).
+    cdc: &'a mut [f64],
+    /// Gathered vectors (p) and the compact symmetric product (p x p).
+    xc: &'a mut [f64],
+    yc: &'a mut [f64],
+    tc: &'a mut [f64],
+}
+
+impl<'a> RowCols<'a> {
+    pub(crate) fn new(a: &mut Arena<'a>, ng: usize, nz: usize) -> Self {
+        RowCols { ng, nz, cols: a.slice(nz, 0usize), p: nz, cdc: a.zeros(ng * nz), xc: a.zeros(nz), yc: a.zeros(nz), tc: a.zeros(nz * nz) }
+    }
+
+    /// Lists the nonzero columns of `cd` (the stage's `[C D]`) and copies them side by side.
+    pub(crate) fn load(&mut self, cd: &[f64]) {
+        let (ng, nz) = (self.ng, self.nz);
+        let mut p = 0;
+        if ng > 0 {
+            for (j, col) in cd[..ng * nz].chunks_exact(ng).enumerate() {
+                if col.iter().any(|v| *v != 0.0) {
+                    self.cols[p] = j;
+                    self.cdc[p * ng..(p + 1) * ng].copy_from_slice(col);
+                    p += 1;
+                }
+            }
+        }
+        self.p = p;
+    }
+
+    /// Whether the compact products apply (some column is zero, there are rows, `v` finite).
+    #[inline]
+    fn compact(&self, v: &[f64]) -> bool {
+        self.ng > 0 && self.p < self.nz && v.iter().all(|x| x.is_finite())
+    }
+
+    /// `out = [C D] x` (`out` has `ng` entries): `gemv_n(ng, nz, 1, cd, x, 0, out)`.
+    pub(crate) fn mul(&mut self, cd: &[f64], x: &[f64], out: &mut [f64]) {
+        let (ng, nz, p) = (self.ng, self.nz, self.p);
+        if !self.compact(&x[..nz]) {
+            la::gemv_n(ng, nz, 1.0, cd, x, 0.0, out);
+            return;
+        }
+        for (c, &j) in self.xc[..p].iter_mut().zip(&self.cols[..p]) {
+            *c = x[j];
+        }
+        la::gemv_n(ng, p, 1.0, self.cdc, self.xc, 0.0, out);
+    }
+
+    /// `y = y + [C D]^T q` (`q` has `ng` entries, `y` has `nz`): `gemv_t(ng, nz, 1, cd, q, 1, y)`.
+    pub(crate) fn mul_t_add(&mut self, cd: &[f64], q: &[f64], y: &mut [f64]) {
+        let (ng, nz, p) = (self.ng, self.nz, self.p);
+        if !self.compact(&q[..ng]) {
+            la::gemv_t(ng, nz, 1.0, cd, q, 1.0, y);
+            return;
+        }
+        // A zero column's entry: `1 * y + 1 * (+0)`, as the dense kernel computes it.
+        for v in y[..nz].iter_mut() {
+            *v = 1.0 * *v + 1.0 * 0.0;
+        }
+        for (c, &j) in self.yc[..p].iter_mut().zip(&self.cols[..p]) {
+            *c = y[j];
+        }
+        // The nonzero columns were just rewritten as `y + 0`; the dense kernel computes
+        // `1 * y + 1 * d` from the original `y`. Both agree: `(y + 0) + d == y + d` for every
+        // `d` that is not `-0`, and a dot product is never `-0`.
+        la::gemv_t(ng, p, 1.0, self.cdc, q, 1.0, self.yc);
+        for (&c, &j) in self.yc[..p].iter().zip(&self.cols[..p]) {
+            y[j] = c;
+        }
+    }
+
+    /// `c += [C D]^T diag(w) [C D]` (`c` is `nz x nz`): `syrk_tn_diag(nz, ng, cd, w, c)`.
+    pub(crate) fn syrk_diag(&mut self, cd: &[f64], w: &[f64], c: &mut [f64]) {
+        let (ng, nz, p) = (self.ng, self.nz, self.p);
+        if !self.compact(&w[..ng]) {
+            la::syrk_tn_diag(nz, ng, cd, w, c);
+            return;
+        }
+        // Every entry of the dense product receives one dot product, `+0` for a zero column;
+        // `(c + 0) + v == c + v` as above.
+        for v in c[..nz * nz].iter_mut() {
+            *v += 0.0;
+        }
+        let tc = &mut self.tc[..p * p];
+        tc.iter_mut().for_each(|v| *v = 0.0);
+        // `0 + v == v` exactly (v is never -0), so tc holds the dot products themselves.
+        la::syrk_tn_diag(p, ng, self.cdc, w, tc);
+        for (b, &jb) in self.cols[..p].iter().enumerate() {
+            for (a, &ja) in self.cols[..p].iter().enumerate() {
+                c[ja + jb * nz] += tc[a + b * p];
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use alloc::vec;
+    use alloc::vec::Vec;
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn compact_products_match_the_dense_kernels_bit_for_bit() {
+        // Zero columns in various places (none, some, all), signed zeros in the outputs, and
+        // zero entries inside nonzero columns; then non-finite operands (dense fallback).
+        let (ng, nz) = (5, 7);
+        let patterns: [&[usize]; 5] = [&[], &[1, 3, 4, 5, 6], &[0, 6], &[0, 1, 2, 3, 4, 5, 6], &[2]];
+        for zero in patterns {
+            let mut cd: Vec<f64> = (0..ng * nz).map(|v| ((v * 37 % 23) as f64) * 0.11 - 1.2).collect();
+            cd[3] = 0.0;
+            cd[ng + 1] = -0.0;
+            for &j in zero {
+                for i in 0..ng {
+                    cd[i + j * ng] = if i % 2 == 0 { 0.0 } else { -0.0 };
+                }
+            }
+            let mut block = vec![0u8; 4096];
+            let mut arena = Arena::new(&mut block);
+            let mut rows = RowCols::new(&mut arena, ng, nz);
+            rows.load(&cd);
+            let x: Vec<f64> = (0..nz).map(|v| 0.3 - v as f64 * 0.7).collect();
+            let q: Vec<f64> = (0..ng).map(|v| 1.1 - v as f64 * 0.45).collect();
+            let w: Vec<f64> = (0..ng).map(|v| 0.2 + v as f64 * 3.1).collect();
+            let y0: Vec<f64> = (0..nz).map(|v| if v % 3 == 0 { -0.0 } else { v as f64 * 0.25 - 0.5 }).collect();
+            let c0: Vec<f64> = (0..nz * nz).map(|v| if v % 4 == 0 { -0.0 } else { (v % 9) as f64 * 0.5 - 2.0 }).collect();
+            for (xs, qs, ws) in [(x.clone(), q.clone(), w.clone()), {
+                let (mut xn, mut qn, mut wn) = (x.clone(), q.clone(), w.clone());
+                xn[zero.first().copied().unwrap_or(0)] = f64::INFINITY;
+                qn[1] = f64::NAN;
+                wn[2] = f64::INFINITY;
+                (xn, qn, wn)
+            }] {
+                let (mut a, mut b) = (vec![7.0; ng], vec![7.0; ng]);
+                la::gemv_n(ng, nz, 1.0, &cd, &xs, 0.0, &mut a);
+                rows.mul(&cd, &xs, &mut b);
+                assert_eq!(bits(&a), bits(&b));
+                let (mut a, mut b) = (y0.clone(), y0.clone());
+                la::gemv_t(ng, nz, 1.0, &cd, &qs, 1.0, &mut a);
+                rows.mul_t_add(&cd, &qs, &mut b);
+                assert_eq!(bits(&a), bits(&b));
+                let (mut a, mut b) = (c0.clone(), c0.clone());
+                la::syrk_tn_diag(nz, ng, &cd, &ws, &mut a);
+                rows.syrk_diag(&cd, &ws, &mut b);
+                assert_eq!(bits(&a), bits(&b));
+            }
+        }
+    }
+}
