@@ -61,7 +61,7 @@ mod workspace;
 pub use error::SqpError;
 pub use problem::{validate_model, OcpProblem, OcpProblemIn};
 pub use report::{ConstraintKind, IterationRecord, SqpReport, SqpStatus, SqpTiming, Violation, WORST_VIOLATIONS};
-pub use settings::{FilterSettings, Globalization, LineSearchSettings, SqpMode, SqpSettings, WorkBudget, MAX_FILTER_ENTRIES, MAX_MERIT_MEMORY, QP_TOL_FRACTION};
+pub use settings::{FilterSettings, Globalization, LineSearchSettings, PenaltyUpdate, SocSettings, SqpMode, SqpSettings, WorkBudget, MAX_FILTER_ENTRIES, MAX_MERIT_MEMORY, QP_TOL_FRACTION};
 pub use workspace::{Multipliers, SqpWorkspace};
 
 #[cfg(feature = "serde")]
@@ -107,6 +107,9 @@ pub struct SqpSolverIn<'a, K: OcpKernels, C: Clock = DefaultClock> {
     log_len: usize,
     /// The last QP was solved with the fallback regularisation.
     last_qp_fallback: bool,
+    /// The current solve started from a guess or the default start, not from the previous
+    /// solution (second-order corrections apply, see `SocSettings::warm_solves`).
+    cold_solve: bool,
     /// The heap block of an owned solver (`None` in a caller's block); freed last.
     #[cfg(feature = "alloc")]
     _owned: Option<crate::mem::OwnedBlock>,
@@ -186,6 +189,7 @@ impl<'a, K: OcpKernels, C: Clock> SqpSolverIn<'a, K, C> {
             log,
             log_len: 0,
             last_qp_fallback: false,
+            cold_solve: true,
             #[cfg(feature = "alloc")]
             _owned: None,
         })
@@ -390,6 +394,7 @@ impl<'a, K: OcpKernels, C: Clock> SqpSolverIn<'a, K, C> {
     fn begin(&mut self, problem: &OcpProblemIn<'_>) {
         let lay = self.ws.lay;
         let keep = self.guess_pending || (self.settings.warm_start && self.initialized);
+        self.cold_solve = self.guess_pending || !keep;
         if !keep {
             for k in 0..=lay.n {
                 self.ws.x[lay.x(k)].copy_from_slice(&problem.x0);
@@ -408,6 +413,33 @@ impl<'a, K: OcpKernels, C: Clock> SqpSolverIn<'a, K, C> {
         self.filter.clear();
         self.log_len = 0;
         self.report = SqpReport::default();
+    }
+
+    /// The second-order corrections the coming line search may try: at most
+    /// `soc.max_corrections`, with the QP settings the step's QP was solved with, and under a
+    /// work budget only the interior-point iterations left after the reserve of the next
+    /// linearisation and of every trial point the line search and the corrections can take
+    /// (so the solve's work stays within the limit).
+    fn soc_plan(&self) -> globalization::Soc {
+        let s = &self.settings;
+        let cap = s.work_budget.as_ref().map(|b| {
+            let trials = s.line_search.max_trials() + s.soc.max_corrections;
+            let fit = (b.limit - self.report.work - b.per_iteration - b.per_trial * trials as f64) / b.per_qp_iteration;
+            if fit >= 1.0 {
+                libm::floor(fit) as usize
+            } else {
+                0
+            }
+        });
+        globalization::Soc {
+            max: if self.cold_solve || s.soc.warm_solves { s.soc.max_corrections } else { 0 },
+            kappa: s.soc.kappa,
+            qp: self.last_qp_settings(),
+            restore: s.effective_qp_settings(&self.info.dims),
+            warm_start: s.qp.warm_start,
+            cap,
+            min_qp_iterations: s.work_budget.as_ref().map_or(1, |b| b.min_qp_iterations),
+        }
     }
 
     fn store_residuals(&mut self, r: eval::Residuals) {
@@ -590,11 +622,24 @@ impl<'a, K: OcpKernels, C: Clock> SqpSolverIn<'a, K, C> {
                 }
                 Globalization::MeritLineSearch | Globalization::Filter => {
                     let t = Stopwatch::start(&self.clock);
+                    let soc = self.soc_plan();
+                    let mut soc_stats = globalization::SocStats::default();
                     let ls = if self.settings.globalization == Globalization::Filter {
-                        globalization::filter_line_search(&mut self.kernels, problem, &mut self.ws, &self.settings.line_search, &self.settings.filter, &mut self.filter)
+                        globalization::filter_line_search(&mut self.kernels, problem, &mut self.ws, &self.settings.line_search, &self.settings.filter, &mut self.filter, &soc, &mut soc_stats)
                     } else {
-                        globalization::merit_line_search(&mut self.kernels, problem, &mut self.ws, &self.settings.line_search, &mut self.rho, &mut self.merit_history)
+                        globalization::merit_line_search(&mut self.kernels, problem, &mut self.ws, &self.settings.line_search, &mut self.rho, &mut self.merit_history, &soc, &mut soc_stats)
                     };
+                    // the corrections' QPs are counted whatever the line search's outcome
+                    self.report.qp_iterations += soc_stats.qp_iterations;
+                    self.report.corrections += soc_stats.corrections;
+                    self.report.corrections_accepted += usize::from(soc_stats.accepted);
+                    if let Some(b) = &self.settings.work_budget {
+                        self.report.work += b.per_qp_iteration * soc_stats.qp_iterations as f64;
+                    }
+                    if let Some(rec) = self.last_record() {
+                        rec.qp_iterations += soc_stats.qp_iterations;
+                        rec.corrections = soc_stats.corrections;
+                    }
                     self.report.timing.line_search += t.seconds(&self.clock);
                     self.report.merit_penalty = self.rho;
                     let ls = ls?;

@@ -32,6 +32,10 @@ pub struct IterationRecord {
     pub qp_status: QpStatus,
     /// The QP was re-solved with the fallback regularisation.
     pub qp_fallback: bool,
+    /// Second-order corrections solved in this iteration's line search (their interior-point
+    /// iterations are in `qp_iterations`); the step is a corrected one if `step` is 1 and
+    /// the last correction was accepted.
+    pub corrections: usize,
 }
 
 /// Outcome of a solve (an outcome, not an error: the iterate is always available).
@@ -122,6 +126,11 @@ pub struct SqpReport {
     pub qp_fallbacks: usize,
     /// Line-search trial points evaluated.
     pub line_search_trials: usize,
+    /// Second-order corrections (extra QP solves of the line search; their interior-point
+    /// iterations are in `qp_iterations`) and how many of them gave the accepted step.
+    pub corrections: usize,
+    /// Accepted second-order corrections.
+    pub corrections_accepted: usize,
     /// Modelled work of the solve by `SqpSettings::work_budget` (0 without one).
     pub work: f64,
     /// Stationarity of the Lagrangian (inf-norm) at the returned iterate.

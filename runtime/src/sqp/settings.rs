@@ -87,6 +87,53 @@ pub struct LineSearchSettings {
     /// the Maratos effect near a solution; 1 is the classic monotone Armijo rule.
     /// At most [`MAX_MERIT_MEMORY`].
     pub memory: usize,
+    /// How the penalty weight follows the iterates ([`PenaltyUpdate`]).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub penalty_update: PenaltyUpdate,
+}
+
+/// The rule that raises the merit's penalty weight `rho` (it never decreases within a solve).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(Serialize, Deserialize))]
+pub enum PenaltyUpdate {
+    /// `rho >= penalty_margin * max |multiplier|` of the hard constraints in the QP solution:
+    /// the exact-penalty threshold, from the first iteration on.
+    #[default]
+    Multipliers,
+    /// The QP model's rule (Nocedal & Wright, eq. 18.36):
+    /// `rho >= (g^T d + sigma/2 d^T H d) / ((1 - 0.1) theta)` with `sigma = 1` if
+    /// `d^T H d > 0`: the least weight for which the step reduces the merit's model by at
+    /// least a tenth of `rho theta`. Far from a solution it is usually much smaller than the
+    /// multiplier rule (the objective may rise while the violation falls); near it, it
+    /// approaches `lambda^T c / |c|_1 <= max |lambda|`.
+    Model,
+}
+
+/// Second-order corrections of the line searches (Nocedal & Wright, sec. 18.3; IPOPT's
+/// `max_soc`): when the full step is rejected although it did not reduce the constraint
+/// violation (the Maratos effect: the linearisation misses the curvature of the dynamics or
+/// of h), the QP is solved once more with the same matrices and the constraint constants
+/// shifted by the linearisation error at the trial point, and the corrected full step is
+/// tried before backtracking. Each correction costs one QP solve (its interior-point
+/// iterations are counted in the report and the work budget) and one trial point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(Serialize, Deserialize))]
+pub struct SocSettings {
+    /// Most corrections per SQP iteration (0: off).
+    pub max_corrections: usize,
+    /// A further correction is tried only if the last one reduced the violation of the trial
+    /// point to at most `kappa` times the previous one, in (0, 1) (IPOPT `kappa_soc`).
+    pub kappa: f64,
+    /// Also correct in solves that continue from the previous solution (`warm_start`, after
+    /// `shift`); `false`: only in cold solves, those that start from a guess
+    /// (`set_initial_guess*`) or the default start, with zero multipliers.
+    pub warm_solves: bool,
+}
+
+impl Default for SocSettings {
+    fn default() -> Self {
+        SocSettings { max_corrections: 2, kappa: 0.99, warm_solves: false }
+    }
 }
 
 /// QP tolerances are at most this fraction of the SQP's ([`SqpSettings::effective_qp_settings`]).
@@ -111,7 +158,7 @@ impl LineSearchSettings {
 
 impl Default for LineSearchSettings {
     fn default() -> Self {
-        LineSearchSettings { armijo: 1e-4, backtrack: 0.5, min_step: 1e-6, penalty_margin: 1.5, initial_penalty: 1.0, memory: 4 }
+        LineSearchSettings { armijo: 1e-4, backtrack: 0.5, min_step: 1e-6, penalty_margin: 1.5, initial_penalty: 1.0, memory: 4, penalty_update: PenaltyUpdate::Multipliers }
     }
 }
 
@@ -191,6 +238,9 @@ pub struct SqpSettings {
     pub line_search: LineSearchSettings,
     /// Filter parameters (used with [`Globalization::Filter`]).
     pub filter: FilterSettings,
+    /// Second-order corrections of both line searches ([`SocSettings`]).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub soc: SocSettings,
     /// Hessian regularisation applied by the QP solver (the only place it is set for the
     /// SQP's QPs: `qp` has no regularisation fields).
     /// Default `Reduced`: the exact Hessian is kept where the reduced Hessian is positive
@@ -241,6 +291,7 @@ impl Default for SqpSettings {
             globalization: Globalization::MeritLineSearch,
             line_search: LineSearchSettings::default(),
             filter: FilterSettings::default(),
+            soc: SocSettings::default(),
             regularization: Regularization::Reduced,
             reg_eps: 1e-6,
             fallback_regularization: Regularization::Mirror,
@@ -314,6 +365,9 @@ impl SqpSettings {
         }
         if !(f.theta_max_factor.is_finite() && f.theta_max_factor > 1.0) {
             return Err(SqpError::InvalidSettings("filter.theta_max_factor must be finite and > 1"));
+        }
+        if !(self.soc.kappa > 0.0 && self.soc.kappa < 1.0) {
+            return Err(SqpError::InvalidSettings("soc.kappa must be in (0, 1)"));
         }
         if let Some(b) = &self.work_budget {
             b.validate()?;

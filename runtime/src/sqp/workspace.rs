@@ -113,12 +113,42 @@ impl<'a> Multipliers<'a> {
 
     /// `self += alpha * (qp - self)`: the QP multipliers estimate those of the next iterate.
     pub(crate) fn blend_from_qp(&mut self, sol: &QpSolverIn<'_>, alpha: f64) {
+        self.from_qp(sol, |dst, src| {
+            for (d, s) in dst.iter_mut().zip(src) {
+                *d += alpha * (*s - *d);
+            }
+        });
+    }
+
+    /// `self = qp` (the multipliers of a QP solution, kept while the QP is solved again).
+    pub(crate) fn copy_from_qp(&mut self, sol: &QpSolverIn<'_>) {
+        self.from_qp(sol, |dst, src| dst.copy_from_slice(src));
+    }
+
+    /// `self += alpha * (other - self)` on the entries [`blend_from_qp`](Self::blend_from_qp)
+    /// touches (other: a [`copy_from_qp`](Self::copy_from_qp)).
+    pub(crate) fn blend_from(&mut self, other: &Multipliers<'_>, alpha: f64) {
         let lay = self.lay;
         let blend = |dst: &mut [f64], src: &[f64]| {
             for (d, s) in dst.iter_mut().zip(src) {
                 *d += alpha * (*s - *d);
             }
         };
+        blend(&mut *self.pi, other.pi);
+        blend(&mut *self.lam_lbu, other.lam_lbu);
+        blend(&mut *self.lam_ubu, other.lam_ubu);
+        // x_0 is fixed, its bounds are not part of the problem
+        let x1 = lay.nx..self.lam_lbx.len();
+        blend(&mut self.lam_lbx[x1.clone()], &other.lam_lbx[x1.clone()]);
+        blend(&mut self.lam_ubx[x1.clone()], &other.lam_ubx[x1]);
+        blend(&mut *self.lam_lh, other.lam_lh);
+        blend(&mut *self.lam_uh, other.lam_uh);
+    }
+
+    /// Applies `op(nlp, qp)` to every multiplier block of the QP solution.
+    fn from_qp(&mut self, sol: &QpSolverIn<'_>, op: impl Fn(&mut [f64], &[f64])) {
+        let lay = self.lay;
+        let blend = &op;
         for k in 0..=lay.n {
             let st = &sol.st[k];
             if k < lay.n {
@@ -152,6 +182,18 @@ pub struct SqpWorkspace<'a> {
     /// Trial point of the line search.
     pub(crate) x_trial: &'a mut [f64],
     pub(crate) u_trial: &'a mut [f64],
+    /// The search direction of the line search (the QP step, kept while a second-order
+    /// correction solves the QP again) and its multipliers.
+    pub(crate) dx: &'a mut [f64],
+    pub(crate) du: &'a mut [f64],
+    pub(crate) mult_step: Multipliers<'a>,
+    /// At the last trial point: the dynamics defects `F(x_k, u_k) - x_{k+1}` (N x nx) and h.
+    pub(crate) defect_trial: &'a mut [f64],
+    pub(crate) h_at_trial: &'a mut [f64],
+    /// Second-order correction: the accumulated shift of the constraint constants of h, and
+    /// the dynamics constants of the QP as linearised (restored after the corrections).
+    pub(crate) soc_shift: &'a mut [f64],
+    pub(crate) bvec_save: &'a mut [f64],
     /// Constraint values h_k (then h_N) at the current iterate.
     pub(crate) h: &'a mut [f64],
     /// Cost (without soft penalties) at the current iterate.
@@ -201,6 +243,19 @@ impl<'a> SqpWorkspace<'a> {
         }
     }
 
+    /// Keeps the QP solution (step and multipliers) as the line search's direction.
+    pub(crate) fn load_step(&mut self) {
+        let lay = self.lay;
+        for k in 0..=lay.n {
+            let w = &self.qp_solver.st[k];
+            self.dx[lay.x(k)].copy_from_slice(w.x());
+            if k < lay.n {
+                self.du[lay.u(k)].copy_from_slice(w.u());
+            }
+        }
+        self.mult_step.copy_from_qp(&self.qp_solver);
+    }
+
     /// Carves everything for a model of dimensions `dims` out of `arena`.
     pub(crate) fn build(arena: &mut Arena<'a>, dims: OcpDims, qp_settings: QpSettings) -> Self {
         let lay = Layout::new(dims);
@@ -216,6 +271,13 @@ impl<'a> SqpWorkspace<'a> {
             mult: Multipliers::new(arena, lay),
             x_trial: arena.zeros(nxs),
             u_trial: arena.zeros(nus),
+            dx: arena.zeros(nxs),
+            du: arena.zeros(nus),
+            mult_step: Multipliers::new(arena, lay),
+            defect_trial: arena.zeros(dims.n * dims.nx),
+            h_at_trial: arena.zeros(lay.h_len()),
+            soc_shift: arena.zeros(lay.h_len()),
+            bvec_save: arena.zeros(dims.n * dims.nx),
             h: arena.zeros(lay.h_len()),
             cost: 0.0,
             soft_pen: 0.0,

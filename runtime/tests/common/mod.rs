@@ -2,6 +2,7 @@
 //! linear solver for closed-form reference solutions.
 #![allow(dead_code)]
 
+pub mod cartpole;
 pub mod dense;
 pub mod double_integrator;
 pub mod unicycle;
