@@ -87,6 +87,18 @@ fn solve_rti_and_shift_do_not_allocate() {
         });
         assert_eq!(n, 0);
     }
+    // nor do the second-order corrections (both line searches; `sqp_cold_start.rs` checks that
+    // this solve makes some)
+    for globalization in [mpc_runtime::sqp::Globalization::MeritLineSearch, mpc_runtime::sqp::Globalization::Filter] {
+        let s = SqpSettings { globalization, soc: mpc_runtime::sqp::SocSettings::enabled(), ..Default::default() };
+        let mut solver = SqpSolver::new(Unicycle::default(), s).unwrap();
+        let cold = uni::problem_at(0.0, &uni::X0);
+        let (n, rep) = allocations_during(|| solver.solve(&cold).map(|r| (r.status, r.corrections)));
+        let (status, corrections) = rep.unwrap();
+        assert_eq!(status, SqpStatus::Converged);
+        assert!(corrections > 0);
+        assert_eq!(n, 0, "solve with corrections allocated {n} times ({globalization:?})");
+    }
     // the filter line search and the iteration log allocate nothing either
     let filter = SqpSettings { globalization: mpc_runtime::sqp::Globalization::Filter, ..Default::default() };
     let mut solver = SqpSolver::new(Unicycle::default(), filter).unwrap();

@@ -2,7 +2,12 @@
 //! `phi(w) + rho theta(w)` with `phi = f + P_soft` (cost plus soft-constraint penalties) and
 //! `theta = |x_0 - x̂_0|_1 + sum_k |F_k - x_{k+1}|_1 + hard violations` (Nocedal & Wright,
 //! sec. 18.3) with an Armijo condition on its directional derivative, or a filter line
-//! search on the pair (theta, phi) (Waechter & Biegler 2006).
+//! search on the pair (theta, phi) (Waechter & Biegler 2006). Both try second-order
+//! corrections when the full step is rejected although it did not reduce theta
+//! ([`SocSettings`](super::SocSettings)): the QP is re-solved with its constraint constants
+//! shifted by the linearisation error at the trial point (IPOPT's `c_soc`), the search
+//! direction and its multipliers kept aside (`SqpWorkspace::dx`, `du`, `mult_step`) so that a
+//! rejected correction leaves the backtracking on the original step.
 //!
 //! Soft rows are inside `phi` exactly (their l1 term is itself an exact penalty), so only the
 //! multipliers of hard constraints set the merit weight `rho`: counting the soft-row
@@ -282,6 +287,7 @@ fn restore_constants(prob: &OcpProblemIn<'_>, ws: &mut SqpWorkspace<'_>) {
 /// corrected point is the iterate (`true`); otherwise the iterate and the direction are
 /// untouched. The QP's data and settings are restored either way; `trials` counts the
 /// trial points evaluated.
+#[allow(clippy::too_many_arguments)]
 fn second_order_corrections<K: OcpKernels>(
     kern: &mut K,
     prob: &OcpProblemIn<'_>,
@@ -413,6 +419,7 @@ fn step_curvature(ws: &SqpWorkspace<'_>) -> f64 {
 
 /// Backtracking line search on the l1 merit; updates `rho` (non-decreasing), and on
 /// success the iterate and the multipliers.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn merit_line_search<K: OcpKernels>(
     kern: &mut K,
     prob: &OcpProblemIn<'_>,
@@ -536,6 +543,7 @@ impl Filter {
 
 /// Backtracking filter line search (Waechter & Biegler 2006, Algorithm A, without the
 /// restoration phase: a failed search is reported like a failed merit search).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn filter_line_search<K: OcpKernels>(
     kern: &mut K,
     prob: &OcpProblemIn<'_>,

@@ -24,7 +24,11 @@
 //!   and turned quadratic into linear convergence (15-100 iterations instead of 3-6);
 //!   a QP that still fails is solved again with Mirror (`fallback_regularization`);
 //! * each QP is warm-started from a zero step and the current multipliers;
-//! * the QP tolerances are tied to the SQP's ([`SqpSettings::effective_qp_settings`]).
+//! * the QP tolerances are tied to the SQP's ([`SqpSettings::effective_qp_settings`]);
+//! * no second-order corrections ([`SocSettings`]): they save SQP iterations on cold starts
+//!   but cost more QP iterations with the merit search; [`SqpSettings::cold_start`] (filter
+//!   with corrections) takes the cart-pole swing-up from hanging down in 24 iterations
+//!   instead of 61 (IPOPT: 60).
 //!
 //! [`Regularization::Reduced`]: crate::qp::Regularization::Reduced
 //!

@@ -130,8 +130,22 @@ pub struct SocSettings {
     pub warm_solves: bool,
 }
 
+/// Off by default: on every cold start measured the corrections saved SQP iterations but cost
+/// more interior-point iterations than they saved with the merit search (cart-pole swing-up
+/// 61 -> 44 iterations but 584 -> 1068 QP iterations; canal-bench-v1 first solve 9 -> 10; a
+/// planner cold start with a vessel cutting in ran out of its work budget). With the filter
+/// they pay ([`SocSettings::enabled`], [`SqpSettings::cold_start`]).
 impl Default for SocSettings {
     fn default() -> Self {
+        SocSettings { max_corrections: 0, ..Self::enabled() }
+    }
+}
+
+impl SocSettings {
+    /// Up to 2 corrections per iteration in cold solves (`kappa` 0.99 as IPOPT): with the filter
+    /// the cart-pole swing-up from hanging down takes 24 iterations instead of 31 (342 instead
+    /// of 315 QP iterations; IPOPT: 60), only full steps, the same local minimum.
+    pub fn enabled() -> Self {
         SocSettings { max_corrections: 2, kappa: 0.99, warm_solves: false }
     }
 }
@@ -323,6 +337,14 @@ impl SqpSettings {
             regularization: Regularization::Mirror,
             ..Default::default()
         }
+    }
+
+    /// Defaults for cold starts on nonconvex problems (no guess near the solution): the filter
+    /// line search with second-order corrections ([`SocSettings::enabled`]). On the cart-pole
+    /// swing-up from hanging down at rest (`runtime/tests/common/cartpole.rs`): 24 iterations
+    /// (the default merit search: 61; IPOPT: 60), IPOPT's local minimum.
+    pub fn cold_start() -> Self {
+        SqpSettings { globalization: Globalization::Filter, soc: SocSettings::enabled(), ..Default::default() }
     }
 
     /// Checks every field; the QP settings are checked by the QP solver when it is built.

@@ -113,7 +113,7 @@ impl<'a> Multipliers<'a> {
 
     /// `self += alpha * (qp - self)`: the QP multipliers estimate those of the next iterate.
     pub(crate) fn blend_from_qp(&mut self, sol: &QpSolverIn<'_>, alpha: f64) {
-        self.from_qp(sol, |dst, src| {
+        self.each_from_qp(sol, |dst, src| {
             for (d, s) in dst.iter_mut().zip(src) {
                 *d += alpha * (*s - *d);
             }
@@ -122,7 +122,7 @@ impl<'a> Multipliers<'a> {
 
     /// `self = qp` (the multipliers of a QP solution, kept while the QP is solved again).
     pub(crate) fn copy_from_qp(&mut self, sol: &QpSolverIn<'_>) {
-        self.from_qp(sol, |dst, src| dst.copy_from_slice(src));
+        self.each_from_qp(sol, |dst, src| dst.copy_from_slice(src));
     }
 
     /// `self += alpha * (other - self)` on the entries [`blend_from_qp`](Self::blend_from_qp)
@@ -146,7 +146,7 @@ impl<'a> Multipliers<'a> {
     }
 
     /// Applies `op(nlp, qp)` to every multiplier block of the QP solution.
-    fn from_qp(&mut self, sol: &QpSolverIn<'_>, op: impl Fn(&mut [f64], &[f64])) {
+    fn each_from_qp(&mut self, sol: &QpSolverIn<'_>, op: impl Fn(&mut [f64], &[f64])) {
         let lay = self.lay;
         let blend = &op;
         for k in 0..=lay.n {

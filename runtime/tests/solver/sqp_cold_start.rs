@@ -90,9 +90,14 @@ const IPOPT_ITERATIONS: usize = 60;
 /// Agreement with IPOPT's local minimum (both solvers stop at tolerances ~1e-6 to 1e-8).
 const OBJECTIVE_RTOL: f64 = 1e-7;
 
-/// The settings before the second-order corrections.
+/// The settings before the second-order corrections (the defaults, with globalisation `g`).
 fn without_corrections(g: Globalization) -> SqpSettings {
-    SqpSettings { globalization: g, soc: SocSettings { max_corrections: 0, ..Default::default() }, ..Default::default() }
+    SqpSettings { globalization: g, ..Default::default() }
+}
+
+/// The same with corrections.
+fn with_corrections(g: Globalization) -> SqpSettings {
+    SqpSettings { globalization: g, soc: SocSettings::enabled(), ..Default::default() }
 }
 
 fn assert_ipopt_minimum(rep: &SqpReport, what: &str) {
@@ -109,8 +114,8 @@ fn swing_up_from_hanging_down_reaches_ipopts_minimum_in_fewer_iterations() {
         let (before, _) = cold(without_corrections(g));
         assert_ipopt_minimum(&before, "without corrections");
         assert_eq!(before.iterations, before_measured, "{g:?} without corrections");
-        assert_eq!(before.corrections, 0);
-        let (after, solver) = cold(SqpSettings { globalization: g, ..Default::default() });
+        assert_eq!(before.corrections, 0, "corrections are off by default");
+        let (after, solver) = cold(with_corrections(g));
         print_log(&format!("{g:?}"), &after, &solver);
         assert_ipopt_minimum(&after, "with corrections");
         assert!(after.iterations <= bound, "{g:?}: {} iterations (bound {bound})", after.iterations);
@@ -133,7 +138,7 @@ fn corrections_are_for_cold_solves_unless_asked() {
     moved.set_x0(&x0).unwrap();
     let mut counts = vec![];
     for warm_solves in [false, true] {
-        let settings = SqpSettings { soc: SocSettings { warm_solves, ..Default::default() }, ..Default::default() };
+        let settings = SqpSettings { soc: SocSettings { warm_solves, ..SocSettings::enabled() }, ..Default::default() };
         let mut solver = SqpSolver::new(CartPole, settings).unwrap();
         assert!(solver.solve(&cp::problem()).unwrap().corrections > 0, "the first solve is cold");
         let warm = *solver.solve(&moved).unwrap();
@@ -154,14 +159,14 @@ fn corrections_are_for_cold_solves_unless_asked() {
 #[test]
 fn corrections_are_counted_in_the_work_budget() {
     const UNIT: WorkBudget = WorkBudget { limit: 1e9, per_iteration: 0.3, per_qp_iteration: 0.14, per_trial: 0.05, min_qp_iterations: 4 };
-    let (free, _) = cold(SqpSettings { work_budget: Some(UNIT), ..Default::default() });
+    let (free, _) = cold(SqpSettings { work_budget: Some(UNIT), ..with_corrections(Globalization::MeritLineSearch) });
     assert_eq!(free.status, SqpStatus::Converged);
     assert!(free.corrections > 0);
     let full = UNIT.work(free.iterations + 1, free.qp_iterations, free.line_search_trials);
     assert!((free.work - full).abs() < 1e-9, "work {} = counts {full}", free.work);
     for tenth in 1..=12 {
         let limit = full * tenth as f64 / 10.0;
-        let (r, solver) = cold(SqpSettings { work_budget: Some(WorkBudget { limit, ..UNIT }), ..Default::default() });
+        let (r, solver) = cold(SqpSettings { work_budget: Some(WorkBudget { limit, ..UNIT }), ..with_corrections(Globalization::MeritLineSearch) });
         assert!(r.work <= limit + 1e-12, "limit {limit}: work {} ({r:?})", r.work);
         let counted = UNIT.work(r.iterations + 1, r.qp_iterations, r.line_search_trials);
         assert!((r.work - counted).abs() < 1e-9);
@@ -171,14 +176,21 @@ fn corrections_are_counted_in_the_work_budget() {
 }
 
 #[test]
-fn unicycle_cold_start_uses_corrections() {
-    // the cold solve of `sqp_alloc.rs` (unicycle from X0): corrections happen there, so the
-    // counting-allocator test covers them
+fn cold_start_preset_is_the_filter_with_corrections() {
+    let s = SqpSettings::cold_start();
+    assert_eq!((s.globalization, s.soc), (Globalization::Filter, SocSettings::enabled()));
+    assert!(s.validate().is_ok());
+    let (rep, _) = cold(s);
+    assert_ipopt_minimum(&rep, "cold_start()");
+    assert!(rep.iterations <= 26);
+    // the unicycle cold solve of `sqp_alloc.rs` (with corrections there too): they happen
     use common::unicycle::{self as uni, Unicycle};
-    let mut solver = SqpSolver::new(Unicycle::default(), SqpSettings::default()).unwrap();
-    let rep = *solver.solve(&uni::problem_at(0.0, &uni::X0)).unwrap();
-    assert_eq!(rep.status, SqpStatus::Converged);
-    assert!(rep.corrections > 0, "{rep:?}");
+    for g in [Globalization::MeritLineSearch, Globalization::Filter] {
+        let mut solver = SqpSolver::new(Unicycle::default(), with_corrections(g)).unwrap();
+        let rep = *solver.solve(&uni::problem_at(0.0, &uni::X0)).unwrap();
+        assert_eq!(rep.status, SqpStatus::Converged);
+        assert!(rep.corrections > 0, "{g:?}: {rep:?}");
+    }
 }
 
 /// `cargo test --release -p mpc-runtime --test solver cold_start_report -- --nocapture --ignored`:
@@ -188,7 +200,7 @@ fn unicycle_cold_start_uses_corrections() {
 fn cold_start_report() {
     use common::unicycle::{self as uni, Unicycle};
     for g in [Globalization::MeritLineSearch, Globalization::Filter] {
-        for (label, s) in [("before", without_corrections(g)), ("after", SqpSettings { globalization: g, ..Default::default() })] {
+        for (label, s) in [("before", without_corrections(g)), ("after", with_corrections(g))] {
             let (rep, solver) = cold(s);
             print_log(&format!("cart-pole {g:?} {label}"), &rep, &solver);
             println!("  qp iterations {} corrections {} accepted {}", rep.qp_iterations, rep.corrections, rep.corrections_accepted);
