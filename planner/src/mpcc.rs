@@ -31,7 +31,7 @@ mod seamanship;
 mod stale;
 
 pub use cold_start::{quay_clearance, ColdStartChoice, PredictedVessel};
-pub use seamanship::{giving_way_at, lane_offset_at, lane_request, ComfortDistance, LaneDecision, LaneInput, LaneRequest, Seamanship};
+pub use seamanship::{give_way_speed, giving_way_at, lane_offset_at, lane_request, ComfortDistance, GiveWaySpeed, LaneDecision, LaneInput, LaneRequest, Seamanship};
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -44,7 +44,7 @@ use crate::geometry::wrap_angle;
 use crate::map::OccupancyGrid;
 use crate::path::{PathError, ReferencePath, SegmentCoeffs};
 use crate::regulation::{RegulationError, RegulationParams};
-use crate::situation::{assess_with_previous, Encounter, Kinematics};
+use crate::situation::{assess_with_previous, Encounter, Kinematics, Region};
 use crate::solvers::ra_mpcc;
 use crate::static_obstacles::{halfplanes_for_disc, HalfPlane, HalfPlaneError, HalfPlaneSettings};
 use crate::vessel::{self, State};
@@ -456,7 +456,8 @@ pub struct ObstacleAssessment {
     /// Whether it was given to the solver (one of the nearest `MAX_OBSTACLES` within range).
     pub in_solver: bool,
     /// Whether the ego gives way to it (RA-MPCC applies J_RoW): a priority vessel by kind or
-    /// length, or by the crossing rule with a risk of collision ([`crossing_risk`]).
+    /// length until it is past and clear ([`past_and_clear`]), or by the crossing rule with a
+    /// risk of collision ([`crossing_risk`]).
     pub give_way: bool,
 }
 
@@ -487,7 +488,31 @@ pub fn crossing_risk(ego: &Kinematics, other: &ObservedVessel) -> bool {
         return false;
     }
     let cpa = (px + vx * tcpa).hypot(py + vy * tcpa);
-    cpa < CROSSING_RISK_LENGTHS * (other.length + vessel::LENGTH) + CROSSING_RISK_MARGIN
+    cpa < close_quarters(other)
+}
+
+/// The close-quarters distance of [`crossing_risk`] and [`past_and_clear`]: 1.5 x the two
+/// lengths + 1 m \[m\].
+fn close_quarters(other: &ObservedVessel) -> f64 {
+    CROSSING_RISK_LENGTHS * (other.length + vessel::LENGTH) + CROSSING_RISK_MARGIN
+}
+
+/// Whether a vessel is past and clear (COLREG 8(d), 13(d): "finally past and clear"): the
+/// two have passed their closest point of approach (constant velocities: the range is
+/// opening) and are farther apart than the close-quarters distance of [`crossing_risk`].
+///
+/// The ego stops giving way to a priority vessel (by kind or length) that is past and clear:
+/// J_RoW keeps the ego out of the long band ahead of a priority vessel, which is right while
+/// the two approach each other, but after overtaking a slow rowing boat the ego runs ahead of
+/// it on the same track; the band (sigma 33.6 m along the rowing boat's heading) then follows
+/// the ego, and as the boat's heading swung by 0.1 rad the band swept sideways onto the ego,
+/// which was pushed 4.5 m off its path 35 m ahead of the boat and missed its goal
+/// (`ow_three_vessels`, every run). The give-way engages again only with a new risk of
+/// collision (the vessel closes in again to a CPA below the close-quarters distance).
+pub fn past_and_clear(ego: &Kinematics, other: &ObservedVessel) -> bool {
+    let (px, py) = (other.x - ego.x, other.y - ego.y);
+    let (vx, vy) = (other.vx - ego.vx, other.vy - ego.vy);
+    px * vx + py * vy > 0.0 && px.hypot(py) > close_quarters(other)
 }
 
 /// Everything one plan produced.
@@ -603,6 +628,9 @@ pub struct Planner {
     /// Vessels the ego gives way to by the crossing rule (engaged with a risk of collision,
     /// held while the crossing lasts).
     crossing_give_way: Vec<usize>,
+    /// Priority vessels (by kind or length) that were past and clear at the last plan: no
+    /// give-way until a new risk of collision ([`past_and_clear`]).
+    priority_released: Vec<usize>,
     /// Conservative running estimate of one interior-point iteration's wall time [ms] (for the
     /// per-QP cap in wall-clock mode).
     ipm_ms_estimate: f64,
@@ -657,6 +685,7 @@ impl Planner {
             ub: vec![0.0; nh.max(nh_e)],
             predicted_vessels: Vec::with_capacity(MAX_OBSTACLES),
             crossing_give_way: Vec::new(),
+            priority_released: Vec::new(),
             ipm_ms_estimate: 1.0,
             previous: Vec::new(),
             lane: Vec::new(),
@@ -703,6 +732,7 @@ impl Planner {
         self.theta_known = false;
         self.stale.forget();
         self.crossing_give_way.clear();
+        self.priority_released.clear();
     }
 
     /// Interior-point iterations allowed per QP: `sqp.qp.max_iter`, and with the wall-clock
@@ -734,11 +764,16 @@ impl Planner {
                 // until the other is finally past and clear), even when the ego's own action
                 // has removed the risk; otherwise giving way would switch itself off.
                 let crossing = p.by_crossing && (self.crossing_give_way.contains(&o.id) || crossing_risk(&ego, o));
-                ObstacleAssessment { id: o.id, encounter, in_solver: false, give_way: p.by_kind || p.by_length || crossing }
+                // A priority vessel (by kind or length) is given way to until it is past and
+                // clear; once released, again only with a new risk of collision.
+                let rank = (p.by_kind || p.by_length) && if self.priority_released.contains(&o.id) { crossing_risk(&ego, o) } else { !past_and_clear(&ego, o) };
+                ObstacleAssessment { id: o.id, encounter, in_solver: false, give_way: rank || crossing }
             })
             .collect();
         self.previous.clear();
         self.previous.extend(obstacles.iter().map(|a| (a.id, a.encounter)));
+        self.priority_released.clear();
+        self.priority_released.extend(obstacles.iter().filter(|o| (o.encounter.priority.by_kind || o.encounter.priority.by_length) && !o.give_way).map(|o| o.id));
         self.crossing_give_way.clear();
         self.crossing_give_way.extend(obstacles.iter().filter(|o| o.encounter.priority.by_crossing && o.give_way).map(|o| o.id));
         let order = self.solver_order(&mut obstacles);
@@ -910,11 +945,15 @@ impl Planner {
         let sea = self.settings.seamanship;
         let ego_k = Kinematics::from_ego_state(z);
         let mut comfort = [0.0; MAX_OBSTACLES];
+        // Each vessel's comfort distance D_c (also where J_RoW ends astern, `row_applies`).
+        let mut domain = [0.0; MAX_OBSTACLES];
         self.lane.clear();
         let mut decisions = Vec::with_capacity(order.len());
+        let mut slow: Option<GiveWaySpeed> = None;
         for (slot, &i) in order.iter().enumerate() {
             let Some(o) = others.iter().find(|o| o.id == obstacles[i].id) else { continue };
             comfort[slot] = sea.comfort.distance(o.length, (o.vx - ego_k.vx).hypot(o.vy - ego_k.vy), self.settings.delta);
+            domain[slot] = comfort[slot];
             // The encounter's decision now, else the one taken earlier (held through the pass).
             let decision = LaneDecision::for_encounter(&obstacles[i].encounter).or_else(|| self.decisions.iter().find(|(id, _)| *id == o.id).map(|(_, d)| *d));
             // The comfort distance is a passing distance: it applies to the vessels the ego
@@ -931,6 +970,18 @@ impl Planner {
                 }
             }
             comfort[slot] = passing_comfort;
+            // Giving way to a priority vessel from port: by speed, to pass astern without
+            // stopping (`give_way_speed`); the slowest such request holds until its vessel
+            // has cleared the path.
+            if sea.give_way_speed && obstacles[i].give_way && obstacles[i].encounter.ego_view.region == Region::CrossingFromPort {
+                let input = LaneInput { path: &self.path, map: &self.map, theta: self.theta, speed: self.settings.reference_speed, delta: self.settings.delta };
+                let d_c = sea.comfort.distance(o.length, (o.vx - ego_k.vx).hypot(o.vy - ego_k.vy), self.settings.delta);
+                if let Some(g) = give_way_speed(&input, o, d_c) {
+                    if slow.is_none_or(|s: GiveWaySpeed| g.speed < s.speed) {
+                        slow = Some(g);
+                    }
+                }
+            }
         }
         self.decisions = decisions;
         let search = HalfPlaneSettings { search_radius: self.settings.halfplanes.search_radius.min(activation + inflate + 0.5), ..self.settings.halfplanes };
@@ -946,6 +997,10 @@ impl Planner {
             (p.ho_c, p.ho_d, p.ho_g, p.ho_h, p.row_e, p.row_f) = (reg.c, reg.d, reg.g, reg.h, reg.e, reg.f);
             p.delta = self.settings.delta;
             let t_k = k as f64 * tau;
+            // The speed parameter scales with the reference speed (`speed_parameter`).
+            if let Some(g) = slow.filter(|g| t_k < g.until) {
+                p.u_ref = u_ref * g.speed / self.settings.reference_speed;
+            }
             // The model's e_c is positive to starboard; lane offsets are positive to port.
             p.ec_ref = -lane_offset_at(&self.lane, t_k);
             p.q_comfort = sea.q_comfort;
@@ -966,7 +1021,12 @@ impl Planner {
                 p.obs_phi[slot] = o.heading;
                 p.obs_a[slot] = a;
                 p.obs_b[slot] = b;
-                p.obs_priority[slot] = priority_flag(&obstacles[i], self.settings.method);
+                // J_RoW keeps the ego out of the way *ahead* of a priority vessel; its Gaussian
+                // (sigma 33.6 m centred 14.4 m ahead) also reaches 30 m astern, where the ego is
+                // never in the vessel's way. A stage whose guess is astern of the vessel's stern
+                // by more than r_disc + D_c gets no J_RoW (see `row_applies`).
+                let astern = a + vessel::R_DISC + domain[slot];
+                p.obs_priority[slot] = if row_applies(xk[0], xk[1], xo, yo, o.heading, astern) { priority_flag(&obstacles[i], self.settings.method) } else { 0.0 };
                 let pv = PredictedVessel { x: o.x, y: o.y, vx: o.vx, vy: o.vy, heading: o.heading, a, b };
                 for (j, c) in discs.iter().enumerate() {
                     if pv.clearance(*c, t_k, inflate) <= activation {
@@ -1139,6 +1199,20 @@ fn priority_flag(o: &ObstacleAssessment, method: Method) -> f64 {
         Method::RaMpcc if o.give_way => 1.0,
         _ => 0.0,
     }
+}
+
+/// Whether J_RoW applies at an ego position (xe, ye) to a vessel at (xo, yo) with heading
+/// `heading`: unless the ego is more than `astern` behind the vessel's centre (the planner
+/// uses the ellipse's semi-axis a + r_disc + D_c: astern of the stern by the comfort distance,
+/// so a give-way pass astern keeps J_RoW's distance close to the stern).
+///
+/// Without it the band's tail held an ego that came up astern of a slow priority vessel off
+/// the vessel's track, on the side it happened to be (`ow_three_vessels` run 1: to starboard
+/// of a rowing boat it had to overtake to port; it followed at 0.5 m/s for 90 s), and held a
+/// give-way ego waiting astern of a crossing priority cruise after the cruise had passed.
+pub fn row_applies(xe: f64, ye: f64, xo: f64, yo: f64, heading: f64, astern: f64) -> bool {
+    let (s, c) = heading.sin_cos();
+    c * (xe - xo) + s * (ye - yo) > -astern
 }
 
 /// A placeholder segment for buffers before the first plan (overwritten by every plan).

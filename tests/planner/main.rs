@@ -14,5 +14,6 @@ mod geometry_situation;
 mod geometry_static_obstacles;
 mod realtime;
 mod junction;
+mod priority;
 mod seamanship;
 mod track;

@@ -102,6 +102,8 @@ pub struct Seamanship {
     pub quay_clearance: f64,
     /// Starboard offset when giving way to a vessel crossing from starboard \[m\].
     pub give_way_offset: f64,
+    /// Give way by speed to a priority vessel crossing from port ([`give_way_speed`]).
+    pub give_way_speed: bool,
     /// The offset is complete this long before the vessel's comfort ellipse reaches the ego,
     /// so the other skipper sees the intention early \[s\].
     pub lead: f64,
@@ -114,19 +116,19 @@ pub struct Seamanship {
 
 impl Default for Seamanship {
     fn default() -> Self {
-        Self { comfort: ComfortDistance::default(), q_comfort: 10.0, lane: true, look_ahead: 40.0, course_change_deg: 20.0, max_offset: 8.0, quay_clearance: 0.5, give_way_offset: 3.0, lead: 8.0, q_port: 500.0 }
+        Self { comfort: ComfortDistance::default(), q_comfort: 10.0, lane: true, look_ahead: 40.0, course_change_deg: 20.0, max_offset: 8.0, quay_clearance: 0.5, give_way_offset: 3.0, give_way_speed: true, lead: 8.0, q_port: 500.0 }
     }
 }
 
 impl Seamanship {
     /// The paper's cost: no comfort distance, no lane offset.
     pub fn off() -> Self {
-        Self { q_comfort: 0.0, lane: false, q_port: 0.0, ..Self::default() }
+        Self { q_comfort: 0.0, lane: false, q_port: 0.0, give_way_speed: false, ..Self::default() }
     }
 
     /// Whether any term is on.
     pub fn is_on(&self) -> bool {
-        self.q_comfort > 0.0 || self.lane
+        self.q_comfort > 0.0 || self.lane || self.give_way_speed
     }
 
     /// Checks every field: finite, non-negative; course change in (0, 60] deg.
@@ -312,6 +314,62 @@ pub fn lane_request(settings: &Seamanship, input: &LaneInput, o: &ObservedVessel
     let r = LaneRequest { id: o.id, offset, t_meet, hold, lead: settings.lead, ramp, ramp_out: 2.0 * ramp, decision, comfort };
     // Fully ramped out: the decision is over.
     (r.t_meet + r.hold + r.ramp_out > 0.0).then_some(r)
+}
+
+/// A reduced reference speed while giving way to a vessel that crosses the path ahead
+/// ([`give_way_speed`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GiveWaySpeed {
+    /// Vessel id.
+    pub id: usize,
+    /// Reference speed until `until` \[m/s\].
+    pub speed: f64,
+    /// The vessel's stern has cleared the path (by the comfort distance and the ego's length)
+    /// this long from now \[s\].
+    pub until: f64,
+}
+
+/// Giving way by speed to a vessel that crosses the path ahead (a priority vessel from port,
+/// for which the ego has no lateral manoeuvre: BPR art. 6.03 / COLREG 15-16 ask the give-way
+/// vessel to keep out of the way and avoid crossing ahead, COLREG 8(e) to slacken speed if
+/// needed, early and apparent). With constant velocities the vessel's stern clears the path
+/// (by the comfort distance and the ego's length) at `until`; the ego, at the reference speed
+/// `input.speed`, would reach the edge of the vessel's lane (half-width, r_disc and D_c from
+/// its track) earlier, so it slows to the speed that reaches that edge at `until` and passes
+/// astern without stopping. None when the vessel does not cross the path ahead, has already
+/// cleared it, or the ego at the reference speed arrives after it has.
+///
+/// Without it the ego ran at cruise speed until J_RoW's band came into its 10 s horizon,
+/// stopped dead 10 m before the track of the 22 m cruise of `row_priority_cruise_from_port`
+/// and waited 35 s, turning on the spot (every run a stuck run: less than 1 m of progress in
+/// 20 s); a skipper slows down early instead.
+pub fn give_way_speed(input: &LaneInput, o: &ObservedVessel, comfort: f64) -> Option<GiveWaySpeed> {
+    let window = input.path.length() + 1.0;
+    let s_o = input.path.project([o.x, o.y], input.theta, window);
+    let p = input.path.position(s_o);
+    let t = input.path.tangent(s_o);
+    let n = [-t[1], t[0]];
+    let lat = n[0] * (o.x - p[0]) + n[1] * (o.y - p[1]);
+    let v_s = t[0] * o.vx + t[1] * o.vy;
+    let v_n = n[0] * o.vx + n[1] * o.vy;
+    if v_n.abs() < 0.05 {
+        return None;
+    }
+    let (a, b) = o.ellipse_axes();
+    // Its centre crosses the path at t_x (negative: already across), its stern has cleared it
+    // at `until`.
+    let t_x = -lat / v_n;
+    let until = t_x + (a + vessel::R_DISC + comfort + vessel::LENGTH) / v_n.abs();
+    if until <= 0.0 {
+        return None;
+    }
+    // Where its track crosses the path, and the edge of its lane on the ego's side.
+    let s_x = s_o + v_s * t_x.max(0.0);
+    let to_edge = s_x - (b + vessel::R_DISC + comfort + 0.5 * vessel::LENGTH) - input.theta;
+    if to_edge <= 0.0 || to_edge >= input.speed * until {
+        return None;
+    }
+    Some(GiveWaySpeed { id: o.id, speed: to_edge / until, until })
 }
 
 /// Whether at `t` from now the ego is still giving way to a vessel from starboard (no turn to
