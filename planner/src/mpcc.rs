@@ -984,6 +984,13 @@ impl Planner {
             }
         }
         self.decisions = decisions;
+        let mut axes = [(0.0, 0.0); MAX_OBSTACLES];
+        for (slot, &i) in order.iter().enumerate() {
+            if let Some(o) = others.iter().find(|o| o.id == obstacles[i].id) {
+                let (a, b) = o.ellipse_axes();
+                axes[slot] = row_axes(a, b, inflate);
+            }
+        }
         let search = HalfPlaneSettings { search_radius: self.settings.halfplanes.search_radius.min(activation + inflate + 0.5), ..self.settings.halfplanes };
         for k in 0..=N {
             let mut p = ra_mpcc::Params::default();
@@ -1019,8 +1026,9 @@ impl Planner {
                 p.obs_x[slot] = xo;
                 p.obs_y[slot] = yo;
                 p.obs_phi[slot] = o.heading;
-                p.obs_a[slot] = a;
-                p.obs_b[slot] = b;
+                // The row's ellipse grown by r_disc + delta must contain every point within
+                // that distance of the vessel's ellipse (`row_axes`).
+                (p.obs_a[slot], p.obs_b[slot]) = axes[slot];
                 // J_RoW keeps the ego out of the way *ahead* of a priority vessel; its Gaussian
                 // (sigma 33.6 m centred 14.4 m ahead) also reaches 30 m astern, where the ego is
                 // never in the vessel's way. A stage whose guess is astern of the vessel's stern
@@ -1199,6 +1207,48 @@ fn priority_flag(o: &ObstacleAssessment, method: Method) -> f64 {
         Method::RaMpcc if o.give_way => 1.0,
         _ => 0.0,
     }
+}
+
+/// Semi-axes (a', b') >= (a, b) such that the collision row's ellipse, (a' + grow, b' + grow),
+/// contains every point within `grow` (r_disc + delta) of the vessel's ellipse (a, b).
+///
+/// The row grows the semi-axes by `grow`, but an ellipse with semi-axes a + c, b + c lies
+/// closer than c to the original between its vertices: for a 6 x 2.2 m motorboat
+/// (a = 4.24, b = 1.56 m, c = 0.47 m) down to 0.425 m, for the 22 m cruise to 0.36 m, so a
+/// disc on the row's boundary cleared the ellipse by 0.15 / 0.09 m rather than the margin
+/// delta = 0.2 m (the smallest clearances of the open-water and multi-vessel suites, 0.13 m,
+/// with no row violated). Both axes get the smallest extra e (bisection, to 1 mm) that puts
+/// the offset curve, sampled at 128 points per quadrant, inside; e is 0.05 m for the
+/// motorboat, 0.014 m for a Roboat, 0.14 m for the cruise. J_HO, J_RoW and the comfort cost use the same axes (a few
+/// per cent wider).
+pub fn row_axes(a: f64, b: f64, grow: f64) -> (f64, f64) {
+    if !(a > 0.0 && b > 0.0 && grow > 0.0) {
+        return (a, b);
+    }
+    let outside = |e: f64| {
+        let (ga, gb) = (a + grow + e, b + grow + e);
+        (0..=128).any(|i| {
+            let (st, ct) = (std::f64::consts::FRAC_PI_2 * i as f64 / 128.0).sin_cos();
+            // Outward normal of the ellipse at (a cos t, b sin t): (b cos t, a sin t).
+            let (nx, ny) = (b * ct, a * st);
+            let nn = nx.hypot(ny);
+            let (x, y) = (a * ct + grow * nx / nn, b * st + grow * ny / nn);
+            (x / ga).powi(2) + (y / gb).powi(2) > 1.0 + 1e-12
+        })
+    };
+    let (mut lo, mut hi) = (0.0, grow);
+    if !outside(lo) {
+        return (a, b);
+    }
+    while hi - lo > 1e-3 {
+        let mid = 0.5 * (lo + hi);
+        if outside(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    (a + hi, b + hi)
 }
 
 /// Whether J_RoW applies at an ego position (xe, ye) to a vessel at (xo, yo) with heading

@@ -6,6 +6,7 @@
 mod bfs_planner;
 mod bfs_reference;
 mod bfs_tracking;
+mod clearance;
 mod closed_loop;
 mod geometry_map;
 mod geometry_path;
