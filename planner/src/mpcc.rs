@@ -631,6 +631,9 @@ pub struct Planner {
     /// Priority vessels (by kind or length) that were past and clear at the last plan: no
     /// give-way until a new risk of collision ([`past_and_clear`]).
     priority_released: Vec<usize>,
+    /// Vessels crossing from port that the ego stands on for and keeps the comfort distance
+    /// to (until past and clear).
+    stand_on_comfort: Vec<usize>,
     /// Conservative running estimate of one interior-point iteration's wall time [ms] (for the
     /// per-QP cap in wall-clock mode).
     ipm_ms_estimate: f64,
@@ -686,6 +689,7 @@ impl Planner {
             predicted_vessels: Vec::with_capacity(MAX_OBSTACLES),
             crossing_give_way: Vec::new(),
             priority_released: Vec::new(),
+            stand_on_comfort: Vec::new(),
             ipm_ms_estimate: 1.0,
             previous: Vec::new(),
             lane: Vec::new(),
@@ -733,6 +737,7 @@ impl Planner {
         self.stale.forget();
         self.crossing_give_way.clear();
         self.priority_released.clear();
+        self.stand_on_comfort.clear();
     }
 
     /// Interior-point iterations allowed per QP: `sqp.qp.max_iter`, and with the wall-clock
@@ -950,6 +955,7 @@ impl Planner {
         self.lane.clear();
         let mut decisions = Vec::with_capacity(order.len());
         let mut slow: Option<GiveWaySpeed> = None;
+        let mut stand_on_ids = Vec::new();
         for (slot, &i) in order.iter().enumerate() {
             let Some(o) = others.iter().find(|o| o.id == obstacles[i].id) else { continue };
             comfort[slot] = sea.comfort.distance(o.length, (o.vx - ego_k.vx).hypot(o.vy - ego_k.vy), self.settings.delta);
@@ -969,6 +975,16 @@ impl Planner {
                     decisions.push((o.id, d));
                 }
             }
+            // A vessel crossing from port that the ego stands on for (not given way to) gets the
+            // comfort distance too, held until it is past and clear: when it does not give way
+            // the ego ends up passing astern of it at close quarters (rule 17(b)), at the hard
+            // margin without it (0.18 m in `ow_three_vessels`).
+            let stand_on = !obstacles[i].give_way
+                && (obstacles[i].encounter.ego_view.region == Region::CrossingFromPort || (self.stand_on_comfort.contains(&o.id) && !past_and_clear(&ego_k, o)));
+            if passing_comfort == 0.0 && sea.lane && stand_on {
+                passing_comfort = comfort[slot];
+                stand_on_ids.push(o.id);
+            }
             comfort[slot] = passing_comfort;
             // Giving way to a priority vessel from port: by speed, to pass astern without
             // stopping (`give_way_speed`); the slowest such request holds until its vessel
@@ -984,6 +1000,7 @@ impl Planner {
             }
         }
         self.decisions = decisions;
+        self.stand_on_comfort = stand_on_ids;
         let mut axes = [(0.0, 0.0); MAX_OBSTACLES];
         for (slot, &i) in order.iter().enumerate() {
             if let Some(o) = others.iter().find(|o| o.id == obstacles[i].id) {

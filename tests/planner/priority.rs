@@ -30,7 +30,8 @@ fn count(a: &canal_sim::metrics::AgentMetrics, key: &str) -> u64 {
 /// head-on and one crossing from port. Before, every run missed the goal: 35 m ahead of the
 /// rowing boat, J_RoW's band followed the ego and, as the boat's heading swung, pushed it 4.5 m
 /// to port of its goal (run 0), or its tail astern of the boat kept the ego following it at
-/// 0.5 m/s on the wrong side (run 1).
+/// 0.5 m/s on the wrong side (run 1). With that fixed, the ego met the motorboat from port,
+/// which does not give way, and passed astern of it at the hard margin.
 #[test]
 fn three_vessels_in_open_water_reach_the_goal_without_a_right_handed_pass() {
     let s = scenario("scenarios/open_water/ow_three_vessels.toml");
@@ -43,6 +44,11 @@ fn three_vessels_in_open_water_reach_the_goal_without_a_right_handed_pass() {
         assert!(a.number("time_to_goal").is_some_and(|t| t < 120.0), "run {run}: goal reached late (followed the rowing boat)");
         assert!(!a.flag("collision") && !a.flag("stuck"), "run {run}: collision or stuck");
         assert_eq!(count(a, "rh_violations"), 0, "run {run}: a right-handed pass");
+        // The motorboat from port does not give way; the ego (stand-on) ends up passing astern
+        // of it and keeps the comfort distance (0.13 m from its ellipse without it).
+        let clearance = a.values.get("mean_min_clearance_vessels").and_then(|v| v.as_f64()).unwrap();
+        eprintln!("run {run}: smallest clearance {clearance:.2} m");
+        assert!(clearance > 0.5, "run {run}: passed {clearance:.2} m from a vessel's ellipse");
     }
 }
 
