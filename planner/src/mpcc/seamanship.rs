@@ -21,7 +21,9 @@
 //! It is a cost (`q_comfort` times the squared intrusion per disc and stage), so in a narrow
 //! canal the ego gives up comfort for the quay margin and the pass degrades to the hard margin.
 //! It is a passing distance: the planner applies it to the vessels it has a lane decision for
-//! (below); crossing traffic is left to the hard rows and J_RoW.
+//! (below); crossing traffic is left to the hard rows and J_RoW, except a vessel from port that
+//! the ego stands on for: it gets the comfort distance too, held until it is past and clear
+//! (when it does not give way the ego passes astern of it at close quarters, COLREG 17(b)).
 //!
 //! # Lane decision (early and apparent action)
 //! For each vessel the ego must pass on a given side, the planner predicts (constant
