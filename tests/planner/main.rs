@@ -6,6 +6,7 @@
 mod bfs_planner;
 mod bfs_reference;
 mod bfs_tracking;
+mod clearance;
 mod closed_loop;
 mod geometry_map;
 mod geometry_path;
@@ -14,5 +15,6 @@ mod geometry_situation;
 mod geometry_static_obstacles;
 mod realtime;
 mod junction;
+mod priority;
 mod seamanship;
 mod track;
