@@ -218,8 +218,8 @@ pub(crate) struct StageWork<'a> {
     res: StageResiduals<'a>,
     cond: Condensation<'a>,
     lq: LqStage<'a>,
-    /// The nonzero columns of `[C D]` (listed when a solve starts).
-    rows: RowCols<'a>,
+    /// The span of the nonzero columns of `[C D]` (found when a solve starts).
+    rows: RowCols,
     /// Convexified Hessian (Mirror, Project, Levenberg) when it differs from `qp.h`.
     hreg: &'a mut [f64],
     use_hreg: bool,
@@ -325,7 +325,7 @@ impl<'a> StageWork<'a> {
                 tmp: a.zeros(nz),
             },
             lq: LqStage::new(a, nx, nu, terminal),
-            rows: RowCols::new(a, ng, nz),
+            rows: RowCols::new(ng, nz),
             hreg: a.zeros(nz * nz),
             use_hreg: false,
         }

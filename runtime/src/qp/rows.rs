@@ -1,10 +1,14 @@
-//! Products with the general rows `[C D]` of a stage restricted to their nonzero columns.
+//! Products with the general rows `[C D]` of a stage restricted to the span of their nonzero
+//! columns.
 //!
 //! The rows of an optimal control problem usually touch a few components of `[x; u]` only
-//! (canal-bench: 3 of 11, the position and the heading), yet the interior-point iteration
-//! multiplies by `[C D]` five to eight times per iteration and forms `[C D]^T W [C D]` once.
-//! When a solve starts, the columns of `[C D]` that hold a nonzero are listed and copied side
-//! by side; the products then run over those columns only.
+//! (canal-bench: 3 of 11, the position and the heading, columns 0-2), yet the interior-point
+//! iteration multiplies by `[C D]` five to eight times per iteration and forms
+//! `[C D]^T W [C D]` once. When a solve starts, the first and the last column of `[C D]` that
+//! hold a nonzero are found; the products then run over the columns between them, which lie
+//! side by side in the column-major `[C D]` already, so nothing is copied and the solver's
+//! memory holds no scratch for them (the symmetric product's `p x p` block is a stack array of
+//! at most [`MAX_SYRK_SPAN`]^2 entries; a wider span takes the dense kernel).
 //!
 //! Bit for bit the results are those of the dense kernels: with finite operands a zero
 //! column contributes products `+-0`, and every sum these kernels form starts at `+0` and is
@@ -14,67 +18,73 @@
 //! the dense path.
 
 use crate::linalg as la;
-use crate::mem::Arena;
 
-/// The nonzero columns of a stage's `[C D]` (`ng x nz`, column-major) and scratch.
+/// Widest span of columns whose symmetric product `[C D]^T diag(w) [C D]` is formed over the
+/// span only (its block lives on the stack); wider spans use the dense kernel.
+pub(crate) const MAX_SYRK_SPAN: usize = 12;
+
+/// The span of the nonzero columns of a stage's `[C D]` (`ng x nz`, column-major).
 #[derive(Debug)]
-pub(crate) struct RowCols<'a> {
+pub(crate) struct RowCols {
     ng: usize,
     nz: usize,
-    /// Indices of the nonzero columns (first `p` entries).
-    cols: &'a mut [usize],
+    /// First nonzero column.
+    j0: usize,
+    /// Columns from `j0` through the last nonzero one (0: `[C D]` is zero; `nz`: dense).
     p: usize,
-    /// Those columns side by side (`ng x p`).
-    cdc: &'a mut [f64],
-    /// Gathered vectors (p) and the compact symmetric product (p x p).
-    xc: &'a mut [f64],
-    yc: &'a mut [f64],
-    tc: &'a mut [f64],
 }
 
-impl<'a> RowCols<'a> {
-    pub(crate) fn new(a: &mut Arena<'a>, ng: usize, nz: usize) -> Self {
-        RowCols { ng, nz, cols: a.slice(nz, 0usize), p: nz, cdc: a.zeros(ng * nz), xc: a.zeros(nz), yc: a.zeros(nz), tc: a.zeros(nz * nz) }
+impl RowCols {
+    pub(crate) fn new(ng: usize, nz: usize) -> Self {
+        RowCols { ng, nz, j0: 0, p: nz }
     }
 
-    /// Lists the nonzero columns of `cd` (the stage's `[C D]`) and copies them side by side.
+    /// Finds the first and the last nonzero column of `cd` (the stage's `[C D]`).
     pub(crate) fn load(&mut self, cd: &[f64]) {
         let (ng, nz) = (self.ng, self.nz);
-        let mut p = 0;
+        let (mut first, mut last) = (nz, 0);
         if ng > 0 {
             for (j, col) in cd[..ng * nz].chunks_exact(ng).enumerate() {
                 if col.iter().any(|v| *v != 0.0) {
-                    self.cols[p] = j;
-                    self.cdc[p * ng..(p + 1) * ng].copy_from_slice(col);
-                    p += 1;
+                    first = first.min(j);
+                    last = j;
                 }
             }
         }
-        self.p = p;
+        if first < nz {
+            self.j0 = first;
+            self.p = last + 1 - first;
+        } else {
+            self.j0 = 0;
+            self.p = 0;
+        }
     }
 
-    /// Whether the compact products apply (some column is zero, there are rows, `v` finite).
+    /// Whether the compact products apply (some column is left out, there are rows, `v` finite).
     #[inline]
     fn compact(&self, v: &[f64]) -> bool {
         self.ng > 0 && self.p < self.nz && v.iter().all(|x| x.is_finite())
     }
 
+    /// The span's columns of `cd`, side by side (`ng x p`).
+    #[inline]
+    fn span<'c>(&self, cd: &'c [f64]) -> &'c [f64] {
+        &cd[self.j0 * self.ng..(self.j0 + self.p) * self.ng]
+    }
+
     /// `out = [C D] x` (`out` has `ng` entries): `gemv_n(ng, nz, 1, cd, x, 0, out)`.
-    pub(crate) fn mul(&mut self, cd: &[f64], x: &[f64], out: &mut [f64]) {
-        let (ng, nz, p) = (self.ng, self.nz, self.p);
+    pub(crate) fn mul(&self, cd: &[f64], x: &[f64], out: &mut [f64]) {
+        let (ng, nz, p, j0) = (self.ng, self.nz, self.p, self.j0);
         if !self.compact(&x[..nz]) {
             la::gemv_n(ng, nz, 1.0, cd, x, 0.0, out);
             return;
         }
-        for (c, &j) in self.xc[..p].iter_mut().zip(&self.cols[..p]) {
-            *c = x[j];
-        }
-        la::gemv_n(ng, p, 1.0, self.cdc, self.xc, 0.0, out);
+        la::gemv_n(ng, p, 1.0, self.span(cd), &x[j0..j0 + p], 0.0, out);
     }
 
     /// `y = y + [C D]^T q` (`q` has `ng` entries, `y` has `nz`): `gemv_t(ng, nz, 1, cd, q, 1, y)`.
-    pub(crate) fn mul_t_add(&mut self, cd: &[f64], q: &[f64], y: &mut [f64]) {
-        let (ng, nz, p) = (self.ng, self.nz, self.p);
+    pub(crate) fn mul_t_add(&self, cd: &[f64], q: &[f64], y: &mut [f64]) {
+        let (ng, nz, p, j0) = (self.ng, self.nz, self.p, self.j0);
         if !self.compact(&q[..ng]) {
             la::gemv_t(ng, nz, 1.0, cd, q, 1.0, y);
             return;
@@ -83,22 +93,16 @@ impl<'a> RowCols<'a> {
         for v in y[..nz].iter_mut() {
             *v = 1.0 * *v + 1.0 * 0.0;
         }
-        for (c, &j) in self.yc[..p].iter_mut().zip(&self.cols[..p]) {
-            *c = y[j];
-        }
-        // The nonzero columns were just rewritten as `y + 0`; the dense kernel computes
+        // The span's entries were just rewritten as `y + 0`; the dense kernel computes
         // `1 * y + 1 * d` from the original `y`. Both agree: `(y + 0) + d == y + d` for every
         // `d` that is not `-0`, and a dot product is never `-0`.
-        la::gemv_t(ng, p, 1.0, self.cdc, q, 1.0, self.yc);
-        for (&c, &j) in self.yc[..p].iter().zip(&self.cols[..p]) {
-            y[j] = c;
-        }
+        la::gemv_t(ng, p, 1.0, self.span(cd), q, 1.0, &mut y[j0..j0 + p]);
     }
 
     /// `c += [C D]^T diag(w) [C D]` (`c` is `nz x nz`): `syrk_tn_diag(nz, ng, cd, w, c)`.
-    pub(crate) fn syrk_diag(&mut self, cd: &[f64], w: &[f64], c: &mut [f64]) {
-        let (ng, nz, p) = (self.ng, self.nz, self.p);
-        if !self.compact(&w[..ng]) {
+    pub(crate) fn syrk_diag(&self, cd: &[f64], w: &[f64], c: &mut [f64]) {
+        let (ng, nz, p, j0) = (self.ng, self.nz, self.p, self.j0);
+        if p > MAX_SYRK_SPAN || !self.compact(&w[..ng]) {
             la::syrk_tn_diag(nz, ng, cd, w, c);
             return;
         }
@@ -107,13 +111,17 @@ impl<'a> RowCols<'a> {
         for v in c[..nz * nz].iter_mut() {
             *v += 0.0;
         }
-        let tc = &mut self.tc[..p * p];
-        tc.iter_mut().for_each(|v| *v = 0.0);
+        if p == 0 {
+            return;
+        }
+        let mut block = [0.0; MAX_SYRK_SPAN * MAX_SYRK_SPAN];
+        let tc = &mut block[..p * p];
         // `0 + v == v` exactly (v is never -0), so tc holds the dot products themselves.
-        la::syrk_tn_diag(p, ng, self.cdc, w, tc);
-        for (b, &jb) in self.cols[..p].iter().enumerate() {
-            for (a, &ja) in self.cols[..p].iter().enumerate() {
-                c[ja + jb * nz] += tc[a + b * p];
+        la::syrk_tn_diag(p, ng, self.span(cd), w, tc);
+        for (b, tcol) in tc.chunks_exact(p).enumerate() {
+            let ccol = &mut c[(j0 + b) * nz + j0..(j0 + b) * nz + j0 + p];
+            for (cv, tv) in ccol.iter_mut().zip(tcol) {
+                *cv += *tv;
             }
         }
     }
@@ -134,7 +142,7 @@ mod tests {
         // Zero columns in various places (none, some, all), signed zeros in the outputs, and
         // zero entries inside nonzero columns; then non-finite operands (dense fallback).
         let (ng, nz) = (5, 7);
-        let patterns: [&[usize]; 5] = [&[], &[1, 3, 4, 5, 6], &[0, 6], &[0, 1, 2, 3, 4, 5, 6], &[2]];
+        let patterns: [&[usize]; 7] = [&[], &[1, 3, 4, 5, 6], &[0, 6], &[0, 1, 2, 3, 4, 5, 6], &[2], &[0, 1, 5, 6], &[0, 1, 2, 4]];
         for zero in patterns {
             let mut cd: Vec<f64> = (0..ng * nz).map(|v| ((v * 37 % 23) as f64) * 0.11 - 1.2).collect();
             cd[3] = 0.0;
@@ -144,9 +152,7 @@ mod tests {
                     cd[i + j * ng] = if i % 2 == 0 { 0.0 } else { -0.0 };
                 }
             }
-            let mut block = vec![0u8; 4096];
-            let mut arena = Arena::new(&mut block);
-            let mut rows = RowCols::new(&mut arena, ng, nz);
+            let mut rows = RowCols::new(ng, nz);
             rows.load(&cd);
             let x: Vec<f64> = (0..nz).map(|v| 0.3 - v as f64 * 0.7).collect();
             let q: Vec<f64> = (0..ng).map(|v| 1.1 - v as f64 * 0.45).collect();
