@@ -264,12 +264,15 @@ impl Default for SqpSettings {
 
 impl SqpSettings {
     /// Defaults for real-time iteration (one QP per call, full step). Every QP is convexified
-    /// (Mirror): RTI has no line search to catch the long steps a non-convex QP can give.
+    /// where it needs it (Reduced: the Riccati recursion regularises the reduced Hessian where
+    /// it is not positive definite, so each QP has a unique minimiser and RTI, which has no line
+    /// search, never takes an unbounded step; where the reduced Hessian is positive definite the
+    /// exact Hessian is kept, as the converged SQP does).
     pub fn real_time() -> Self {
         SqpSettings {
             mode: SqpMode::RealTimeIteration,
             globalization: Globalization::FullStep,
-            regularization: Regularization::Mirror,
+            regularization: Regularization::Reduced,
             ..Default::default()
         }
     }
