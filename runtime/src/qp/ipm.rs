@@ -933,7 +933,7 @@ impl<'a> QpSolverIn<'a> {
             }
             let r_z = &mut res.r_z[..nz];
             r_z.copy_from_slice(&q_row[..nz]);
-            la::gemv_t(ng, nz, 1.0, cd, &q_row[nz..], 1.0, r_z);
+            rows.mul_t_add(qp.cd, &q_row[nz..], r_z);
             if k < n {
                 la::gemv_t(nx, nz, 1.0, qp.ab, it.pi, 1.0, r_z);
                 for &p in it.pi.iter() {
