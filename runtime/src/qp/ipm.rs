@@ -1084,7 +1084,8 @@ impl<'a> QpSolverIn<'a> {
             for i in w.nx..nz {
                 w.lq.hc[i + i * nz] += w.lq.u_shift;
             }
-            w.rows.syrk_diag(w.qp.cd, &w.cond.w_row[nz..], w.lq.hc);
+            // `lq.pab` is the factorisation's scratch, free until the next factorisation.
+            w.rows.syrk_diag(w.qp.cd, &w.cond.w_row[nz..], w.lq.hc, w.lq.pab);
         }
     }
 

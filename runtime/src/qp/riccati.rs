@@ -40,7 +40,8 @@ pub(crate) struct LqStage<'a> {
     lp_ok: bool,
     pv: &'a mut [f64],
     yv: &'a mut [f64],
-    pab: &'a mut [f64],
+    /// Scratch of the matrix pass (`nx x nz`, written before every use; free between passes).
+    pub(crate) pab: &'a mut [f64],
     tmp: &'a mut [f64],
     tmpu: &'a mut [f64],
 }

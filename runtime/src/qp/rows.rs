@@ -7,8 +7,9 @@
 //! `[C D]^T W [C D]` once. When a solve starts, the first and the last column of `[C D]` that
 //! hold a nonzero are found; the products then run over the columns between them, which lie
 //! side by side in the column-major `[C D]` already, so nothing is copied and the solver's
-//! memory holds no scratch for them (the symmetric product's `p x p` block is a stack array of
-//! at most [`MAX_SYRK_SPAN`]^2 entries; a wider span takes the dense kernel).
+//! memory holds no scratch for them (the symmetric product's `p x p` block is formed in a
+//! scratch the caller lends, the Riccati recursion's `nx x nz` one; a span whose block does
+//! not fit takes the dense kernel).
 //!
 //! Bit for bit the results are those of the dense kernels: with finite operands a zero
 //! column contributes products `+-0`, and every sum these kernels form starts at `+0` and is
@@ -18,10 +19,6 @@
 //! the dense path.
 
 use crate::linalg as la;
-
-/// Widest span of columns whose symmetric product `[C D]^T diag(w) [C D]` is formed over the
-/// span only (its block lives on the stack); wider spans use the dense kernel.
-pub(crate) const MAX_SYRK_SPAN: usize = 12;
 
 /// The span of the nonzero columns of a stage's `[C D]` (`ng x nz`, column-major).
 #[derive(Debug)]
@@ -99,10 +96,12 @@ impl RowCols {
         la::gemv_t(ng, p, 1.0, self.span(cd), q, 1.0, &mut y[j0..j0 + p]);
     }
 
-    /// `c += [C D]^T diag(w) [C D]` (`c` is `nz x nz`): `syrk_tn_diag(nz, ng, cd, w, c)`.
-    pub(crate) fn syrk_diag(&self, cd: &[f64], w: &[f64], c: &mut [f64]) {
+    /// `c += [C D]^T diag(w) [C D]` (`c` is `nz x nz`): `syrk_tn_diag(nz, ng, cd, w, c)`;
+    /// `scratch` (any contents) holds the span's `p x p` block if it is long enough, else the
+    /// dense kernel is used.
+    pub(crate) fn syrk_diag(&self, cd: &[f64], w: &[f64], c: &mut [f64], scratch: &mut [f64]) {
         let (ng, nz, p, j0) = (self.ng, self.nz, self.p, self.j0);
-        if p > MAX_SYRK_SPAN || !self.compact(&w[..ng]) {
+        if p * p > scratch.len() || !self.compact(&w[..ng]) {
             la::syrk_tn_diag(nz, ng, cd, w, c);
             return;
         }
@@ -114,8 +113,8 @@ impl RowCols {
         if p == 0 {
             return;
         }
-        let mut block = [0.0; MAX_SYRK_SPAN * MAX_SYRK_SPAN];
-        let tc = &mut block[..p * p];
+        let tc = &mut scratch[..p * p];
+        tc.iter_mut().for_each(|v| *v = 0.0);
         // `0 + v == v` exactly (v is never -0), so tc holds the dot products themselves.
         la::syrk_tn_diag(p, ng, self.span(cd), w, tc);
         for (b, tcol) in tc.chunks_exact(p).enumerate() {
@@ -176,7 +175,10 @@ mod tests {
                 assert_eq!(bits(&a), bits(&b));
                 let (mut a, mut b) = (c0.clone(), c0.clone());
                 la::syrk_tn_diag(nz, ng, &cd, &ws, &mut a);
-                rows.syrk_diag(&cd, &ws, &mut b);
+                rows.syrk_diag(&cd, &ws, &mut b, &mut vec![f64::NAN; nz * nz]);
+                let mut c_short = c0.clone();
+                rows.syrk_diag(&cd, &ws, &mut c_short, &mut [f64::NAN; 1]);
+                assert_eq!(bits(&a), bits(&c_short));
                 assert_eq!(bits(&a), bits(&b));
             }
         }
