@@ -218,8 +218,8 @@ pub(crate) struct StageWork<'a> {
     res: StageResiduals<'a>,
     cond: Condensation<'a>,
     lq: LqStage<'a>,
-    /// The nonzero columns of `[C D]` (listed when a solve starts).
-    rows: RowCols<'a>,
+    /// The span of the nonzero columns of `[C D]` (found when a solve starts).
+    rows: RowCols,
     /// Convexified Hessian (Mirror, Project, Levenberg) when it differs from `qp.h`.
     hreg: &'a mut [f64],
     use_hreg: bool,
@@ -325,7 +325,7 @@ impl<'a> StageWork<'a> {
                 tmp: a.zeros(nz),
             },
             lq: LqStage::new(a, nx, nu, terminal),
-            rows: RowCols::new(a, ng, nz),
+            rows: RowCols::new(ng, nz),
             hreg: a.zeros(nz * nz),
             use_hreg: false,
         }
@@ -933,7 +933,7 @@ impl<'a> QpSolverIn<'a> {
             }
             let r_z = &mut res.r_z[..nz];
             r_z.copy_from_slice(&q_row[..nz]);
-            la::gemv_t(ng, nz, 1.0, cd, &q_row[nz..], 1.0, r_z);
+            rows.mul_t_add(qp.cd, &q_row[nz..], r_z);
             if k < n {
                 la::gemv_t(nx, nz, 1.0, qp.ab, it.pi, 1.0, r_z);
                 for &p in it.pi.iter() {
@@ -1084,7 +1084,8 @@ impl<'a> QpSolverIn<'a> {
             for i in w.nx..nz {
                 w.lq.hc[i + i * nz] += w.lq.u_shift;
             }
-            w.rows.syrk_diag(w.qp.cd, &w.cond.w_row[nz..], w.lq.hc);
+            // `lq.pab` is the factorisation's scratch, free until the next factorisation.
+            w.rows.syrk_diag(w.qp.cd, &w.cond.w_row[nz..], w.lq.hc, w.lq.pab);
         }
     }
 
