@@ -167,8 +167,9 @@ enum Command {
         out: Option<PathBuf>,
     },
     /// Tune a planner parameter on a tuning suite (role = "tuning"): run the suite for every
-    /// candidate value and choose by the stated objective (see sim/src/tuning.rs); writes the
-    /// grid and the choice as JSON. The planner default is not changed.
+    /// candidate value and choose, per method, by the stated objective and tie rule (see
+    /// sim/src/tuning.rs); writes the grid, every run and the choices as JSON and says whether
+    /// the planner defaults equal the choices (they are not changed).
     Tune {
         /// Tuning suite (its suite.toml must say role = "tuning").
         #[arg(long, default_value = "scenarios/tuning")]
@@ -176,10 +177,10 @@ enum Command {
         /// Parameter: h (J_HO lateral spread, both MPC methods), q_row or q_ho.
         #[arg(long, default_value = "h")]
         param: String,
-        /// Candidate values, comma separated (ties go to the first).
+        /// Candidate values, comma separated (ties: the paper's value, else the closest to it).
         #[arg(long, value_delimiter = ',', default_value = "0.5,0.75,1,1.25,1.5,2,3,4.8")]
         values: Vec<f64>,
-        /// Methods run with each value, comma separated (default: the suite's).
+        /// Methods tuned, comma separated: ra-mpcc, lmpcc, each on its own runs (default: the suite's).
         #[arg(long, value_delimiter = ',')]
         methods: Option<Vec<String>>,
         /// Runs per scenario (default: the suite's).

@@ -163,6 +163,22 @@ pub fn open_water() -> CanalGeometry {
     CanalGeometry { name: "open_water", width: 200.0, height: 120.0, resolution: 0.5, water: vec![rect(2.0, 2.0, 198.0, 118.0)], obstacles: vec![] }
 }
 
+/// The tuning canal: 140 x 20 m, 16 m quay to quay (y = 2..18, centre line y = 10) with moored
+/// boats on both quays (a 3 m wide house boat narrowing the north side to 13 m over 20 m, two
+/// moored motorboats on the south quay). A width between the 25 m straight canal and the 10 m
+/// narrow canal of the test suites, used by no test scenario. Not a built-in: the tuning suite
+/// stores it as a ROS map (`scenarios/tuning/tuning_canal.yaml` + `.pgm`).
+pub fn tuning_canal() -> CanalGeometry {
+    CanalGeometry {
+        name: "tuning_canal",
+        width: 140.0,
+        height: 20.0,
+        resolution: 0.1,
+        water: vec![rect(-1.0, 2.0, 141.0, 18.0)],
+        obstacles: vec![rect(55.0, 15.0, 75.0, 18.5), rect(20.0, 1.5, 27.0, 4.0), rect(100.0, 1.5, 108.0, 4.0)],
+    }
+}
+
 /// Geometry of a built-in map by name.
 pub fn builtin_geometry(name: &str) -> Option<CanalGeometry> {
     match name {
@@ -808,6 +824,55 @@ fn tuning_suite() -> Vec<SuiteScenario> {
     ] {
         out.extend(s.with_mirror());
     }
+    // The 16 m tuning canal: head-on and overtaking encounters with vessels of 4-15 m (h
+    // scales the J_HO spread with the vessel's width) on both sides of the centre line, in a
+    // canal narrow enough that the spread of the cost reaches the quays.
+    let map = "tuning_canal.yaml";
+    let canal_ego = || ([5.0, 10.0, 0.0, 1.0], vec![[5.0, 10.0], [70.0, 10.0], [135.0, 10.0]]);
+    for s in [
+        SuiteScenario::new(
+            "tune_canal_head_on_tour_boat",
+            "head_on",
+            "Tuning canal (16 m): a 15 m tour boat (commercial) comes head-on at 1.0 m/s, 0.5 m to its port of the centre line.",
+            map,
+            140.0,
+            canal_ego(),
+            vec![traffic("tour_boat", "commercial", 15.0, 4.0, human(vec![[141.0, 10.0], [-1.0, 10.0]], 1.0, -0.5, 0.0, 36))],
+            v,
+        ),
+        SuiteScenario::new(
+            "tune_canal_head_on_motorboat",
+            "head_on",
+            "Tuning canal (16 m): an 8 m motorboat comes head-on at 1.3 m/s, 0.7 m to its starboard of the centre line.",
+            map,
+            140.0,
+            canal_ego(),
+            vec![traffic("motorboat", "motorboat", 8.0, 2.6, human(vec![[141.0, 10.0], [-1.0, 10.0]], 1.3, 0.7, 4.0, 37))],
+            v,
+        ),
+        SuiteScenario::new(
+            "tune_canal_head_on_rowing_boat",
+            "head_on",
+            "Tuning canal (16 m): a 4 m rowing boat (muscle-powered) comes head-on at 0.8 m/s, 0.4 m to its port of the centre line.",
+            map,
+            140.0,
+            canal_ego(),
+            vec![traffic("rowing_boat", "muscle_powered", 4.0, 1.2, human(vec![[141.0, 10.0], [-1.0, 10.0]], 0.8, -0.4, 0.0, 38))],
+            v,
+        ),
+        SuiteScenario::new(
+            "tune_canal_overtaking_motorboat",
+            "overtaking",
+            "Tuning canal (16 m): the ego catches up with a 7 m motorboat at 0.5 m/s, 0.6 m to its port of the ego's path.",
+            map,
+            140.0,
+            canal_ego(),
+            vec![traffic("slow_motorboat", "motorboat", 7.0, 2.4, human(vec![[22.0, 10.0], [141.0, 10.0]], 0.5, -0.6, 0.0, 39))],
+            v,
+        ),
+    ] {
+        out.extend(s.with_mirror());
+    }
     out.push(SuiteScenario::new(
         "tune_crossing_starboard_slow",
         "crossing_starboard",
@@ -952,9 +1017,15 @@ fn suite_defs() -> Vec<SuiteDef> {
         },
         SuiteDef {
             name: "tuning",
-            manifest: manifest("Tuning suite (never reported as a test): junction head-on and overtaking encounters with mirrors, slow crossings; used by `ra-mpcc tune`.", &["ra-mpcc"], Some(2), false, SuiteRole::Tuning),
+            manifest: manifest(
+                "Tuning suite (never reported as a test): head-on and overtaking encounters with mirrors in the junction's main canal and a 16 m canal, slow crossings; used by `ra-mpcc tune`.",
+                &["ra-mpcc", "lmpcc"],
+                Some(2),
+                false,
+                SuiteRole::Tuning,
+            ),
             scenarios: tuning_suite(),
-            maps: vec![],
+            maps: vec![tuning_canal()],
         },
     ]
 }

@@ -3,20 +3,26 @@
 //!
 //! The procedure (`ra-mpcc tune --suite scenarios/tuning --param h --values 0.5,0.75,1,1.25,1.5,2,3,4.8`):
 //! for every candidate value, every scenario of the suite is run `runs` times (the manifest's
-//! `runs`, seeded variations 0..runs, base seed `seed`) with every tuned method built with
-//! that value; the runs are scored with the standard metrics and the candidates are ranked by
-//! the lexicographic objective [`OBJECTIVE`]:
+//! `runs`, seeded variations 0..runs, base seed `seed`) with every tuned method (the manifest's
+//! `methods`: RA-MPCC and LMPCC) built with that value. Each method is tuned on its own runs
+//! (h is a parameter of both MPC planners; neither method's value is chosen on the other's
+//! outcomes). The runs are scored with the standard metrics and, per method, the candidates
+//! are ranked by the lexicographic objective [`OBJECTIVE`]:
 //!
 //! 1. runs with a collision or a failed (diverged / errored) run: fewer is better;
 //! 2. runs that did not reach the goal: fewer is better;
-//! 3. right-handed violations, summed over the runs: fewer is better;
-//! 4. mean time to goal over the runs that reached it: shorter is better.
+//! 3. right-handed violations, summed over the runs: fewer is better.
 //!
-//! The first candidate (in the order given) with the smallest objective is chosen. Every run
-//! uses the deterministic compute budget, so the same command gives the same grid and choice
-//! on every machine. The planner default is not changed by the procedure: the result says
-//! whether it agrees with the default and the integrator decides.
+//! Ties (equal on all three) go to the paper's value of the parameter if it is among the tied
+//! candidates, otherwise to the tied candidate closest to it (|ln(v / paper)|; then the first
+//! listed): no deviation from the paper without evidence. The mean time to goal is reported
+//! but does not rank (a 1 s difference over a few runs is not evidence). Every run uses the
+//! deterministic compute budget, so the same command gives the same grid and choice on every
+//! machine. The result records every run and says whether the planner's defaults equal the
+//! choices; `scenarios/tuning_h.json` is the committed result on the committed suite, checked
+//! by `tests/sim/scenario_tuning.rs` against the defaults.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
@@ -24,7 +30,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use canal_planner::bfs_nmpc::METHOD_NAME as BFS_NMPC;
-use canal_planner::mpcc::{Method, PlannerController, PlannerSettings, PLANNER_SPREAD_H};
+use canal_planner::mpcc::{Method, PlannerController, PlannerSettings};
 use canal_planner::regulation::RegulationParams;
 
 use crate::eval::{self, MethodRegistry};
@@ -34,7 +40,7 @@ use crate::simulator::{Controller, FactoryError};
 use crate::ComputeModel;
 
 /// The objective, as written into the result.
-pub const OBJECTIVE: &str = "lexicographic, smaller is better: (1) runs with a collision or that failed, (2) runs that did not reach the goal, (3) right-handed violations summed over the runs, (4) mean time to goal [s]; ties go to the first value listed";
+pub const OBJECTIVE: &str = "per method, lexicographic, smaller is better: (1) runs with a collision or that failed, (2) runs that did not reach the goal, (3) right-handed violations summed over the runs; ties go to the paper's value if tied, else to the tied value closest to it (|ln(v / paper)|), then to the first listed; the mean time to goal is reported, not ranked";
 
 /// Tuning failures.
 #[derive(Debug, Error)]
@@ -98,12 +104,24 @@ impl TuneParam {
         }
     }
 
-    /// The planner's default value.
-    pub fn planner_default(self) -> f64 {
+    /// The paper's value (`bench_problem.md`): h = 4.8 ([`crate::methods::PAPER_H`]), Q_RoW and
+    /// Q_HO as in [`RegulationParams::default`].
+    pub fn paper_value(self) -> f64 {
         match self {
-            TuneParam::H => PLANNER_SPREAD_H,
+            TuneParam::H => crate::methods::PAPER_H,
             TuneParam::QRow => RegulationParams::default().q_row,
             TuneParam::QHo => RegulationParams::default().q_ho,
+        }
+    }
+
+    /// The planner's default value for `method` (read from its default settings: one source of
+    /// truth).
+    pub fn planner_default(self, method: Method) -> f64 {
+        let r = PlannerSettings::for_method(method).regulation;
+        match self {
+            TuneParam::H => r.h,
+            TuneParam::QRow => r.q_row,
+            TuneParam::QHo => r.q_ho,
         }
     }
 
@@ -118,6 +136,11 @@ impl TuneParam {
         }
         settings
     }
+}
+
+/// The MPC method of a registry name (`ra-mpcc`, `lmpcc`), or None.
+pub fn mpc_method(name: &str) -> Option<Method> {
+    [Method::RaMpcc, Method::Lmpcc].into_iter().find(|m| m.name() == name)
 }
 
 /// The registry of the compared methods with `param` = `value` in both MPC planners
@@ -143,9 +166,9 @@ pub struct TuneOptions {
     pub suite_dir: PathBuf,
     /// The parameter.
     pub param: TuneParam,
-    /// Candidate values, in order (ties go to the first).
+    /// Candidate values, in order (the tie rule: the paper's value, else the closest to it, else the first listed).
     pub values: Vec<f64>,
-    /// Methods run with each value (None: the manifest's, or `ra-mpcc`).
+    /// Methods run with each value, each tuned on its own runs (None: the manifest's, or `ra-mpcc` and `lmpcc`).
     pub methods: Option<Vec<String>>,
     /// Runs per scenario (None: the manifest's, or 2).
     pub runs: Option<usize>,
@@ -161,12 +184,35 @@ impl Default for TuneOptions {
     }
 }
 
-/// The score of one candidate value.
+/// One run of the grid, as scored.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TunePoint {
+pub struct TuneRun {
     /// Parameter value.
     pub value: f64,
-    /// Agent-runs scored (the ego of every run of every tuned method).
+    /// Scenario name.
+    pub scenario: String,
+    /// Method.
+    pub method: String,
+    /// Run index (seeded variation).
+    pub run: usize,
+    /// The run failed (diverged or errored): then every other field is its worst.
+    pub failed: bool,
+    /// The ego collided.
+    pub collision: bool,
+    /// The ego reached its goal.
+    pub reached_goal: bool,
+    /// Right-handed violations.
+    pub rh: u64,
+    /// Left-handed violations.
+    pub lh: u64,
+    /// Time to goal [s] (runs that reached it).
+    pub time_to_goal: Option<f64>,
+}
+
+/// The score of one method at one candidate value.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TuneScore {
+    /// Runs scored.
     pub runs: usize,
     /// Runs with a collision.
     pub collision_runs: usize,
@@ -180,64 +226,229 @@ pub struct TunePoint {
     pub lh_violations: u64,
     /// RH / (RH + LH) in % (0 without violations).
     pub rh_violation_pct_pooled: f64,
-    /// Mean time to goal over the runs that reached it [s].
+    /// Mean time to goal over the runs that reached it [s] (reported, not ranked).
     pub mean_time_to_goal: Option<f64>,
-    /// Per method: (runs, collisions, RH, LH).
-    pub per_method: std::collections::BTreeMap<String, [u64; 4]>,
-    /// The objective [collisions + failed, goal missed, RH violations, mean time to goal].
-    pub objective: [f64; 4],
+    /// The objective [collisions + failed, goal missed, RH violations].
+    pub objective: [u64; 3],
+}
+
+impl TuneScore {
+    /// The score of `runs`.
+    pub fn of<'a>(runs: impl IntoIterator<Item = &'a TuneRun>) -> Self {
+        let mut s = TuneScore { runs: 0, collision_runs: 0, failed_runs: 0, goal_missed_runs: 0, rh_violations: 0, lh_violations: 0, rh_violation_pct_pooled: 0.0, mean_time_to_goal: None, objective: [0; 3] };
+        let (mut t_sum, mut t_n) = (0.0, 0usize);
+        for r in runs {
+            s.runs += 1;
+            s.failed_runs += r.failed as usize;
+            s.collision_runs += (r.collision && !r.failed) as usize;
+            s.rh_violations += r.rh;
+            s.lh_violations += r.lh;
+            match r.time_to_goal.filter(|_| r.reached_goal && !r.failed) {
+                Some(t) => {
+                    t_sum += t;
+                    t_n += 1;
+                }
+                None => s.goal_missed_runs += 1,
+            }
+        }
+        let total = s.rh_violations + s.lh_violations;
+        s.rh_violation_pct_pooled = if total > 0 { 100.0 * s.rh_violations as f64 / total as f64 } else { 0.0 };
+        s.mean_time_to_goal = (t_n > 0).then(|| t_sum / t_n as f64);
+        s.objective = [(s.collision_runs + s.failed_runs) as u64, s.goal_missed_runs as u64, s.rh_violations];
+        s
+    }
+}
+
+/// The scores of one candidate value.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TunePoint {
+    /// Parameter value.
+    pub value: f64,
+    /// Per method.
+    pub per_method: BTreeMap<String, TuneScore>,
+}
+
+/// The tie rule's distance of `value` from the paper's value: |ln(v / paper)| for positive
+/// values (a factor counts the same either way), |v - paper| otherwise.
+fn distance_from_paper(value: f64, paper: f64) -> f64 {
+    if value > 0.0 && paper > 0.0 {
+        (value / paper).ln().abs()
+    } else {
+        (value - paper).abs()
+    }
+}
+
+/// The procedure's choice among `(value, objective)` candidates listed in order (see the
+/// module docs): the smallest objective; among the tied, the paper's value, else the one
+/// closest to it, else the first listed. None for no candidates.
+pub fn choose(candidates: &[(f64, [u64; 3])], paper: f64) -> Option<f64> {
+    let best = candidates.iter().map(|c| c.1).min()?;
+    let tied: Vec<f64> = candidates.iter().filter(|c| c.1 == best).map(|c| c.0).collect();
+    if tied.contains(&paper) {
+        return Some(paper);
+    }
+    let mut pick = tied[0];
+    for v in &tied[1..] {
+        if distance_from_paper(*v, paper) < distance_from_paper(pick, paper) {
+            pick = *v;
+        }
+    }
+    Some(pick)
 }
 
 /// The result of a tuning run (written as JSON).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TuneResult {
-    /// "ra-mpcc-tune-v1".
+    /// "ra-mpcc-tune-v2".
     pub format: String,
     /// Suite directory.
     pub suite: String,
+    /// FNV-1a (64 bit, hex) of the suite's files (sorted names and bytes): a stale result is
+    /// detectable.
+    pub suite_fingerprint: String,
     /// Scenarios of the suite.
     pub scenarios: Vec<String>,
     /// Parameter tuned.
     pub param: TuneParam,
-    /// Methods run with each value.
+    /// Methods run with each value (each tuned on its own runs).
     pub methods: Vec<String>,
     /// Runs per scenario and method.
     pub runs: usize,
     /// Base seed.
     pub seed: u64,
-    /// The objective.
+    /// The objective and tie rule.
     pub objective: String,
+    /// The candidates, in the order given.
+    pub values: Vec<f64>,
+    /// The paper's value of the parameter (the tie rule's reference).
+    pub paper_value: f64,
     /// One entry per candidate, in the order given.
     pub grid: Vec<TunePoint>,
-    /// The chosen value.
-    pub chosen: f64,
-    /// The planner's default value of the parameter.
-    pub planner_default: f64,
+    /// Per method: the chosen value.
+    pub chosen: BTreeMap<String, f64>,
+    /// Per method: the planner's default value.
+    pub planner_default: BTreeMap<String, f64>,
+    /// Whether every method's planner default equals its chosen value.
+    pub default_agrees: bool,
+    /// Every run of the grid, in the fixed work order (value, scenario, method, run).
+    pub records: Vec<TuneRun>,
+}
+
+impl TuneResult {
+    /// Recompute the grid and the choices from `records` with the procedure's rules (what a
+    /// recorded result must agree with).
+    pub fn recompute(&self) -> (Vec<TunePoint>, BTreeMap<String, f64>) {
+        let grid: Vec<TunePoint> = self
+            .values
+            .iter()
+            .map(|v| TunePoint {
+                value: *v,
+                per_method: self.methods.iter().map(|m| (m.clone(), TuneScore::of(self.records.iter().filter(|r| r.value == *v && &r.method == m)))).collect(),
+            })
+            .collect();
+        let chosen = self
+            .methods
+            .iter()
+            .filter_map(|m| {
+                let c: Vec<(f64, [u64; 3])> = grid.iter().map(|p| (p.value, p.per_method[m].objective)).collect();
+                choose(&c, self.paper_value).map(|v| (m.clone(), v))
+            })
+            .collect();
+        (grid, chosen)
+    }
 }
 
 impl std::fmt::Display for TuneResult {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        writeln!(f, "tuning {} on {} ({} scenarios x {} runs, methods {}):", self.param.name(), self.suite, self.scenarios.len(), self.runs, self.methods.join(", "))?;
-        writeln!(f, "{:>8} {:>6} {:>10} {:>7} {:>11} {:>6} {:>6} {:>9} {:>11}", self.param.name(), "runs", "collisions", "failed", "goal missed", "RH", "LH", "% RH pool", "time goal s")?;
-        for p in &self.grid {
-            writeln!(
-                f,
-                "{:>8} {:>6} {:>10} {:>7} {:>11} {:>6} {:>6} {:>9.1} {:>11.1}{}",
-                p.value,
-                p.runs,
-                p.collision_runs,
-                p.failed_runs,
-                p.goal_missed_runs,
-                p.rh_violations,
-                p.lh_violations,
-                p.rh_violation_pct_pooled,
-                p.mean_time_to_goal.unwrap_or(f64::NAN),
-                if p.value == self.chosen { "   <- chosen" } else { "" }
-            )?;
+        writeln!(f, "tuning {} on {} ({} scenarios x {} runs, methods {}, each tuned on its own runs):", self.param.name(), self.suite, self.scenarios.len(), self.runs, self.methods.join(", "))?;
+        for m in &self.methods {
+            writeln!(f, "{m}:")?;
+            writeln!(f, "{:>8} {:>6} {:>10} {:>7} {:>11} {:>6} {:>6} {:>9} {:>11}", self.param.name(), "runs", "collisions", "failed", "goal missed", "RH", "LH", "% RH pool", "time goal s")?;
+            for p in &self.grid {
+                let Some(s) = p.per_method.get(m) else { continue };
+                let mut tags = Vec::new();
+                if self.chosen.get(m) == Some(&p.value) {
+                    tags.push("chosen");
+                }
+                if self.planner_default.get(m) == Some(&p.value) {
+                    tags.push("planner default");
+                }
+                if p.value == self.paper_value {
+                    tags.push("paper");
+                }
+                writeln!(
+                    f,
+                    "{:>8} {:>6} {:>10} {:>7} {:>11} {:>6} {:>6} {:>9.1} {:>11.1}{}",
+                    p.value,
+                    s.runs,
+                    s.collision_runs,
+                    s.failed_runs,
+                    s.goal_missed_runs,
+                    s.rh_violations,
+                    s.lh_violations,
+                    s.rh_violation_pct_pooled,
+                    s.mean_time_to_goal.unwrap_or(f64::NAN),
+                    if tags.is_empty() { String::new() } else { format!("   <- {}", tags.join(", ")) }
+                )?;
+            }
         }
         writeln!(f, "objective: {}", self.objective)?;
-        write!(f, "chosen {} = {} (planner default {})", self.param.name(), self.chosen, self.planner_default)
+        for m in &self.methods {
+            let (c, d) = (self.chosen.get(m).copied().unwrap_or(f64::NAN), self.planner_default.get(m).copied().unwrap_or(f64::NAN));
+            writeln!(f, "{m}: chosen {} = {c}, planner default {d}{}", self.param.name(), if c == d { " (agrees)" } else { " (DIFFERS: adopt the choice or say why not)" })?;
+        }
+        write!(f, "planner defaults {} the procedure's choices", if self.default_agrees { "equal" } else { "differ from" })
     }
+}
+
+/// FNV-1a (64 bit) of the files of `dir` (sorted names, each name and its bytes).
+pub fn suite_fingerprint(dir: &Path) -> Result<String, TuneError> {
+    let rerr = |e: std::io::Error| TuneError::InvalidOptions(format!("cannot read {}: {e}", dir.display()));
+    let mut names: Vec<PathBuf> = std::fs::read_dir(dir).map_err(rerr)?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_file()).collect();
+    names.sort();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for b in bytes {
+            h ^= u64::from(*b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    };
+    for p in names {
+        eat(p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default().as_bytes());
+        eat(&[0]);
+        eat(&std::fs::read(&p).map_err(rerr)?);
+        eat(&[0]);
+    }
+    Ok(format!("{h:016x}"))
+}
+
+/// Score one run (`scenario` / `method` / `run` at `value`).
+fn score_run(s: &Scenario, method: &str, run: usize, value: f64, seed: u64, registry: &MethodRegistry, zones: &NormZones, metric_set: &crate::metrics::MetricSet) -> TuneRun {
+    let agent = eval::run_one_with(s, method, run, seed, registry, zones, ComputeModel::default(), metric_set)
+        .ok()
+        .filter(|(rec, _)| rec.divergence.is_none())
+        .and_then(|(_, agents)| agents.into_iter().find(|a| a.vessel == 0));
+    let mut out = TuneRun { value, scenario: s.name().to_string(), method: method.to_string(), run, failed: true, collision: false, reached_goal: false, rh: 0, lh: 0, time_to_goal: None };
+    if let Some(a) = agent {
+        let count = |k: &str| a.values.get(k).and_then(|v| v.as_u64()).unwrap_or(0);
+        out.failed = false;
+        out.collision = a.flag("collision");
+        out.reached_goal = a.flag("reached_goal");
+        out.rh = count("rh_violations");
+        out.lh = count("lh_violations");
+        out.time_to_goal = a.number("time_to_goal").filter(|_| out.reached_goal);
+    }
+    out
+}
+
+/// Re-run one recorded run of a tuning result on `suite_dir` (a spot check that a recorded
+/// result is what the procedure gives today).
+pub fn rerun(suite_dir: &Path, param: TuneParam, record: &TuneRun, seed: u64) -> Result<TuneRun, TuneError> {
+    let scenarios = scenario::load_suite(suite_dir)?;
+    let s = scenarios.iter().find(|s| s.name() == record.scenario).ok_or_else(|| TuneError::InvalidOptions(format!("no scenario {} in {}", record.scenario, suite_dir.display())))?;
+    let registry = variant_registry(param, record.value);
+    registry.get(&record.method)?;
+    Ok(score_run(s, &record.method, record.run, record.value, seed, &registry, &NormZones::default(), &crate::metrics::standard_metrics()))
 }
 
 /// Run the tuning procedure (see the module docs).
@@ -254,16 +465,17 @@ pub fn tune(opts: &TuneOptions) -> Result<TuneResult, TuneError> {
             return Err(TuneError::InvalidOptions(format!("values must be finite and listed once (got {v})")));
         }
     }
-    let methods = opts.methods.clone().or_else(|| manifest.methods.clone()).unwrap_or_else(|| vec![Method::RaMpcc.name().to_string()]);
+    let methods = opts.methods.clone().or_else(|| manifest.methods.clone()).unwrap_or_else(|| vec![Method::RaMpcc.name().to_string(), Method::Lmpcc.name().to_string()]);
     let runs = opts.runs.or(manifest.runs).unwrap_or(2);
     if runs == 0 || methods.is_empty() {
         return Err(TuneError::InvalidOptions("at least one run and one method are needed".into()));
     }
+    let mpc: Vec<Method> = methods
+        .iter()
+        .map(|m| mpc_method(m).ok_or_else(|| TuneError::InvalidOptions(format!("`{m}` is not a tunable MPC method (ra-mpcc, lmpcc)"))))
+        .collect::<Result<_, _>>()?;
     let scenarios = scenario::load_suite(&opts.suite_dir)?;
     let registries: Vec<MethodRegistry> = opts.values.iter().map(|v| variant_registry(opts.param, *v)).collect();
-    for m in &methods {
-        registries[0].get(m)?;
-    }
     // The work in a fixed order; the results are collected in that order.
     let mut work: Vec<(usize, usize, &str, usize)> = Vec::new();
     for vi in 0..opts.values.len() {
@@ -277,88 +489,41 @@ pub fn tune(opts: &TuneOptions) -> Result<TuneResult, TuneError> {
     }
     let zones = NormZones::default();
     let metric_set = crate::metrics::standard_metrics();
-    let run = |&(vi, si, m, r): &(usize, usize, &str, usize)| -> (usize, String, Option<crate::metrics::AgentMetrics>) {
-        let s: &Scenario = &scenarios[si];
-        let out = eval::run_one_with(s, m, r, opts.seed, &registries[vi], &zones, ComputeModel::default(), &metric_set)
-            .ok()
-            .filter(|(rec, _)| rec.divergence.is_none())
-            .and_then(|(_, agents)| agents.into_iter().find(|a| a.vessel == 0));
-        (vi, m.to_string(), out)
-    };
-    let results: Vec<_> = match opts.threads {
+    let run = |&(vi, si, m, r): &(usize, usize, &str, usize)| score_run(&scenarios[si], m, r, opts.values[vi], opts.seed, &registries[vi], &zones, &metric_set);
+    let records: Vec<TuneRun> = match opts.threads {
         Some(n) => rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|e| TuneError::InvalidOptions(e.to_string()))?.install(|| work.par_iter().map(run).collect()),
         None => work.par_iter().map(run).collect(),
     };
-    let mut grid = Vec::new();
-    for (vi, value) in opts.values.iter().enumerate() {
-        let mut p = TunePoint {
-            value: *value,
-            runs: 0,
-            collision_runs: 0,
-            failed_runs: 0,
-            goal_missed_runs: 0,
-            rh_violations: 0,
-            lh_violations: 0,
-            rh_violation_pct_pooled: 0.0,
-            mean_time_to_goal: None,
-            per_method: Default::default(),
-            objective: [0.0; 4],
-        };
-        let (mut t_sum, mut t_n) = (0.0, 0usize);
-        for (_, m, a) in results.iter().filter(|(i, _, _)| *i == vi) {
-            let e = p.per_method.entry(m.clone()).or_insert([0; 4]);
-            e[0] += 1;
-            p.runs += 1;
-            let Some(a) = a else {
-                p.failed_runs += 1;
-                p.goal_missed_runs += 1;
-                continue;
-            };
-            let count = |k: &str| a.values.get(k).and_then(|v| v.as_u64()).unwrap_or(0);
-            let (rh, lh) = (count("rh_violations"), count("lh_violations"));
-            if a.flag("collision") {
-                p.collision_runs += 1;
-                e[1] += 1;
-            }
-            e[2] += rh;
-            e[3] += lh;
-            p.rh_violations += rh;
-            p.lh_violations += lh;
-            match a.number("time_to_goal").filter(|_| a.flag("reached_goal")) {
-                Some(t) => {
-                    t_sum += t;
-                    t_n += 1;
-                }
-                None => p.goal_missed_runs += 1,
-            }
-        }
-        let total = p.rh_violations + p.lh_violations;
-        p.rh_violation_pct_pooled = if total > 0 { 100.0 * p.rh_violations as f64 / total as f64 } else { 0.0 };
-        p.mean_time_to_goal = (t_n > 0).then(|| t_sum / t_n as f64);
-        p.objective = [(p.collision_runs + p.failed_runs) as f64, p.goal_missed_runs as f64, p.rh_violations as f64, p.mean_time_to_goal.unwrap_or(f64::INFINITY)];
-        grid.push(p);
-    }
-    let better = |a: &[f64; 4], b: &[f64; 4]| a.iter().zip(b).find(|(x, y)| x != y).is_some_and(|(x, y)| x < y);
-    let mut best = 0;
-    for i in 1..grid.len() {
-        if better(&grid[i].objective, &grid[best].objective) {
-            best = i;
-        }
-    }
-    let methods = methods.clone();
-    Ok(TuneResult {
-        format: "ra-mpcc-tune-v1".into(),
+    let planner_default: BTreeMap<String, f64> = mpc.iter().map(|m| (m.name().to_string(), opts.param.planner_default(*m))).collect();
+    let mut result = TuneResult {
+        format: "ra-mpcc-tune-v2".into(),
         suite: opts.suite_dir.display().to_string(),
+        suite_fingerprint: suite_fingerprint(&opts.suite_dir)?,
         scenarios: scenarios.iter().map(|s| s.name().to_string()).collect(),
         param: opts.param,
         methods,
         runs,
         seed: opts.seed,
         objective: OBJECTIVE.into(),
-        chosen: grid[best].value,
-        grid,
-        planner_default: opts.param.planner_default(),
-    })
+        values: opts.values.clone(),
+        paper_value: opts.param.paper_value(),
+        grid: vec![],
+        chosen: BTreeMap::new(),
+        planner_default,
+        default_agrees: false,
+        records,
+    };
+    let (grid, chosen) = result.recompute();
+    result.default_agrees = result.methods.iter().all(|m| chosen.get(m) == result.planner_default.get(m));
+    result.grid = grid;
+    result.chosen = chosen;
+    Ok(result)
+}
+
+/// Read a result written by [`write_result`].
+pub fn read_result(path: &Path) -> Result<TuneResult, TuneError> {
+    let text = std::fs::read_to_string(path).map_err(|e| TuneError::InvalidOptions(format!("cannot read {}: {e}", path.display())))?;
+    serde_json::from_str(&text).map_err(|e| TuneError::InvalidOptions(format!("{}: {e}", path.display())))
 }
 
 /// Write a result as pretty JSON.

@@ -1,9 +1,11 @@
 //! The tuning procedure (`ra-mpcc tune`, `canal_sim::tuning`): refuses a test suite, is
-//! deterministic, and chooses by its stated objective.
+//! deterministic, chooses by its stated objective and tie rule, and the committed planner
+//! defaults are the procedure's choices on the committed tuning suite.
 
 use std::path::Path;
 
-use canal_sim::tuning::{tune, TuneError, TuneOptions, TuneParam};
+use canal_planner::mpcc::Method;
+use canal_sim::tuning::{choose, mpc_method, read_result, rerun, suite_fingerprint, tune, TuneError, TuneOptions, TuneParam};
 
 fn scenarios_dir() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")
@@ -16,12 +18,33 @@ fn tuning_refuses_a_test_suite() {
     assert!("h".parse::<TuneParam>().is_ok() && "q_row".parse::<TuneParam>().is_ok());
     let e = "spread".parse::<TuneParam>().unwrap_err();
     assert!(e.contains("spread") && e.contains("h"), "{e}");
+    let bfs = TuneOptions { suite_dir: scenarios_dir().join("tuning"), values: vec![1.5], methods: Some(vec!["bfs-nmpc".into()]), ..TuneOptions::default() };
+    assert!(matches!(tune(&bfs), Err(TuneError::InvalidOptions(m)) if m.contains("bfs-nmpc")));
+}
+
+/// The objective decides; among tied candidates the paper's value wins, else the one closest
+/// to it by ratio, else the first listed.
+#[test]
+fn tie_rule_prefers_the_paper_value() {
+    let paper = 4.8;
+    // A strictly better value wins whatever its distance from the paper.
+    assert_eq!(choose(&[(0.5, [0, 0, 1]), (1.5, [0, 0, 2]), (4.8, [0, 0, 2])], paper), Some(0.5));
+    // Collisions before goals before RH.
+    assert_eq!(choose(&[(1.0, [1, 0, 0]), (2.0, [0, 3, 9]), (4.8, [0, 4, 0])], paper), Some(2.0));
+    // Tied with the paper's value: the paper's value, wherever it is listed.
+    assert_eq!(choose(&[(1.5, [0, 0, 0]), (3.0, [0, 0, 0]), (4.8, [0, 0, 0])], paper), Some(4.8));
+    // Tied without it: the closest by ratio (3 is a factor 1.6 from 4.8, 1 a factor 4.8).
+    assert_eq!(choose(&[(1.0, [0, 0, 0]), (3.0, [0, 0, 0]), (4.8, [0, 0, 5])], paper), Some(3.0));
+    // Equally close: the first listed.
+    assert_eq!(choose(&[(2.4, [0, 0, 0]), (9.6, [0, 0, 0])], paper), Some(2.4));
+    assert_eq!(choose(&[], paper), None);
+    assert_eq!(TuneParam::H.paper_value(), canal_sim::methods::PAPER_H);
 }
 
 /// A one-scenario tuning suite, one run per value: the same value scores the same in two
-/// calls (deterministic budgets), and the choice is the smallest objective.
+/// calls (deterministic budgets), the grid and the choice follow from the recorded runs.
 #[test]
-fn tuning_is_deterministic_and_chooses_the_smallest_objective() {
+fn tuning_is_deterministic_and_chooses_by_the_objective() {
     let dir = tempfile::tempdir().unwrap();
     let src = scenarios_dir().join("tuning").join("tune_head_on_fast_motorboat_mirror.toml");
     std::fs::copy(&src, dir.path().join("s.toml")).unwrap();
@@ -30,12 +53,55 @@ fn tuning_is_deterministic_and_chooses_the_smallest_objective() {
     let one = tune(&base).unwrap();
     let two = tune(&TuneOptions { values: vec![4.8, 1.5], ..base.clone() }).unwrap();
     assert_eq!(one.grid[0], two.grid[1], "the same value must score the same");
-    assert_eq!((one.runs, one.grid[0].runs), (1, 1));
-    let best = two.grid.iter().min_by(|a, b| a.objective.partial_cmp(&b.objective).unwrap()).unwrap();
-    assert_eq!(two.chosen, best.value);
-    assert_eq!(two.planner_default, canal_planner::mpcc::PLANNER_SPREAD_H);
+    assert_eq!(one.records[0], two.records[1]);
+    assert_eq!((one.runs, one.grid[0].per_method["ra-mpcc"].runs, two.records.len()), (1, 1, 2));
+    let (grid, chosen) = two.recompute();
+    assert_eq!((grid, chosen.clone()), (two.grid.clone(), two.chosen.clone()));
+    let objectives: Vec<_> = two.grid.iter().map(|p| (p.value, p.per_method["ra-mpcc"].objective)).collect();
+    assert_eq!(chosen["ra-mpcc"], choose(&objectives, 4.8).unwrap());
+    assert_eq!(two.planner_default["ra-mpcc"], TuneParam::H.planner_default(Method::RaMpcc));
+    assert_eq!(two.default_agrees, two.chosen["ra-mpcc"] == two.planner_default["ra-mpcc"]);
     let json = serde_json::to_value(&two).unwrap();
-    for key in ["format", "suite", "param", "methods", "runs", "seed", "objective", "grid", "chosen", "planner_default"] {
+    for key in ["format", "suite", "suite_fingerprint", "param", "methods", "runs", "seed", "objective", "values", "paper_value", "grid", "chosen", "planner_default", "default_agrees", "records"] {
         assert!(json.get(key).is_some(), "{key}");
+    }
+}
+
+/// The committed tuning result (`scenarios/tuning_h.json`, written by
+/// `ra-mpcc tune --out scenarios/tuning_h.json`) is the procedure's result on the committed
+/// tuning suite, and the planner's h defaults are its choices. Fails when the suite changed
+/// (fingerprint), when the recorded choice does not follow from the recorded runs, when a
+/// default differs from the choice, or when a spot-checked run no longer gives its recorded
+/// outcome (the planner changed: re-run the tuning and adopt its choice).
+#[test]
+fn committed_h_defaults_are_the_tuning_choice() {
+    let suite = scenarios_dir().join("tuning");
+    let recorded = read_result(&scenarios_dir().join("tuning_h.json")).unwrap();
+    assert_eq!(recorded.param, TuneParam::H);
+    assert_eq!(recorded.suite_fingerprint, suite_fingerprint(&suite).unwrap(), "scenarios/tuning changed since scenarios/tuning_h.json was written: re-run `ra-mpcc tune --out scenarios/tuning_h.json`");
+    let loaded: Vec<String> = canal_sim::scenario::load_suite(&suite).unwrap().iter().map(|s| s.name().to_string()).collect();
+    assert_eq!(recorded.scenarios, loaded);
+    assert_eq!(recorded.records.len(), recorded.values.len() * recorded.scenarios.len() * recorded.methods.len() * recorded.runs, "every run of the grid is recorded");
+    let (grid, chosen) = recorded.recompute();
+    assert_eq!(grid, recorded.grid);
+    assert_eq!(chosen, recorded.chosen);
+    assert_eq!(recorded.methods, ["ra-mpcc", "lmpcc"], "both MPC methods are tuned");
+    for (m, v) in &recorded.chosen {
+        let method = mpc_method(m).unwrap();
+        assert_eq!(TuneParam::H.planner_default(method), *v, "the planner's default h for {m} is not the tuning choice {v} (scenarios/tuning_h.json)");
+    }
+    // Spot check: per method, the first run at its chosen value with a violation (else the first
+    // at that value) gives the recorded outcome today.
+    for (m, v) in &recorded.chosen {
+        let at: Vec<_> = recorded.records.iter().filter(|r| &r.method == m && r.value == *v).collect();
+        let r = at.iter().find(|r| r.rh + r.lh > 0).unwrap_or(&at[0]);
+        let now = rerun(&suite, TuneParam::H, r, recorded.seed).unwrap();
+        assert_eq!(
+            (now.failed, now.collision, now.reached_goal, now.rh, now.lh),
+            (r.failed, r.collision, r.reached_goal, r.rh, r.lh),
+            "{} run {} of {m} at h = {v} no longer gives its recorded outcome: the planner changed; re-run the tuning",
+            r.scenario,
+            r.run
+        );
     }
 }
