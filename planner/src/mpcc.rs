@@ -64,18 +64,29 @@ const NU: usize = ra_mpcc::NU;
 const THETA: usize = ra_mpcc::state::THETA;
 const PSI: usize = ra_mpcc::state::PSI;
 
-/// Lateral spread factor h of the J_HO Gaussian used by the planner (sigma_y = h (b_o + r_disc)).
-///
-/// The paper's h = 4.8 (kept in `canal-bench-v1`) was tuned for its obstacle sizes; with the
-/// ellipse of a real 6.5 x 2.3 m canal motorboat (b_o = 1.63 m) it gives sigma_y = 9.1 m, a
-/// Gaussian wider than the 25 m canal whose 2.8 m starboard shift d then changes the cost on
-/// the two sides of the vessel by only ~16 %: too little to decide the passing side against
-/// the contour cost. h = 1.5 (sigma_y = 2.8 m for that boat) restores the asymmetry the cost
-/// exists for. Measured on the head-on, overtaking and crossing scenarios (one run each,
-/// `evaluate --runs 1`): mean right-handed share 53 % -> 17 % for RA-MPCC while LMPCC, which
-/// uses the same h, stays at 58 %. LMPCC gets the same value so the comparison isolates the
-/// regulation shift (c, d) and J_RoW.
-pub const PLANNER_SPREAD_H: f64 = 1.5;
+/// Lateral spread factor h of RA-MPCC's J_HO Gaussian (sigma_y = h (b_o + r_disc)): the
+/// paper's 4.8, as chosen by the tuning procedure (`ra-mpcc tune`, `sim/src/tuning.rs`) on the
+/// tuning suite `scenarios/tuning/` (16 encounters, 2 runs each; never a test suite): every h
+/// from 0.5 to 4.8 gives RA-MPCC 0 collisions, 0 goals missed and 2 right-handed violations
+/// there (its lane decisions, not h, decide the passing side), and the tie rule keeps the
+/// paper's value. The result is committed as `scenarios/tuning_h.json`;
+/// `tests/sim/scenario_tuning.rs` fails when this constant differs from its choice. (The
+/// earlier 1.5 had been chosen on the test scenarios.)
+pub const RA_MPCC_SPREAD_H: f64 = 4.8;
+
+/// Lateral spread factor h of LMPCC's J_HO Gaussian: 2, the tuning procedure's choice for
+/// LMPCC on the same tuning suite, tuned on LMPCC's own runs (14 right-handed violations for
+/// h = 0.5-1.25 and 2, 15 for 1.5 and 3, 16 for the paper's 4.8; the tie rule takes the tied
+/// value closest to the paper's). See [`RA_MPCC_SPREAD_H`].
+pub const LMPCC_SPREAD_H: f64 = 2.0;
+
+/// The default h of `method` ([`RA_MPCC_SPREAD_H`], [`LMPCC_SPREAD_H`]).
+pub const fn planner_spread_h(method: Method) -> f64 {
+    match method {
+        Method::RaMpcc => RA_MPCC_SPREAD_H,
+        Method::Lmpcc => LMPCC_SPREAD_H,
+    }
+}
 
 /// The deterministic per-plan budget at K = 1: the modelled time of the plan's solves on the
 /// reference computer (the 2-core 2.6 GHz Xeon of the README), from its work counts.
@@ -219,9 +230,8 @@ impl PlannerSettings {
             Method::RaMpcc => RegulationParams::default(),
             Method::Lmpcc => RegulationParams::lmpcc(),
         };
-        // Lateral spread for real-size canal vessels (the same for both methods): see
-        // `PLANNER_SPREAD_H`.
-        let regulation = RegulationParams { h: PLANNER_SPREAD_H, ..base };
+        // The lateral spread h tuned per method on the tuning suite: see `planner_spread_h`.
+        let regulation = RegulationParams { h: planner_spread_h(method), ..base };
         let sqp = SqpSettings {
             // The deterministic budget: warm-started plans need 2-6 iterations; 40 covers the
             // cold starts and re-plans after a vessel appears. The wall-clock limit applies

@@ -784,8 +784,9 @@ fn right_of_way_suite() -> Vec<SuiteScenario> {
 }
 
 /// The tuning suite: encounters not used by any test suite (the Herengracht-like junction's
-/// main canal, other vessel sizes, speeds and offsets, other crossing timings), each
-/// lateral-offset case with its mirror image.
+/// main canal, the 16 m [`tuning_canal`], other vessel sizes (4-15 m), speeds and offsets,
+/// other crossing timings), each lateral-offset case with its mirror image, so that no side
+/// of the centre line is favoured in the tuning either.
 fn tuning_suite() -> Vec<SuiteScenario> {
     let v = [3.0, 1.0, 0.1];
     let main_ego = || ([5.0, 54.5, 0.0, 1.0], vec![[5.0, 54.5], [70.0, 54.5], [135.0, 54.5]]);

@@ -74,7 +74,7 @@ pub enum TuneError {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TuneParam {
-    /// The J_HO lateral spread factor h (`PLANNER_SPREAD_H`), shared by RA-MPCC and LMPCC.
+    /// The J_HO lateral spread factor h (`planner_spread_h`), a parameter of RA-MPCC and LMPCC.
     H,
     /// The right-of-way weight Q_RoW of RA-MPCC.
     QRow,
