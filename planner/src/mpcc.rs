@@ -64,20 +64,25 @@ const NU: usize = ra_mpcc::NU;
 const THETA: usize = ra_mpcc::state::THETA;
 const PSI: usize = ra_mpcc::state::PSI;
 
-/// Lateral spread factor h of RA-MPCC's J_HO Gaussian (sigma_y = h (b_o + r_disc)): the
-/// paper's 4.8, as chosen by the tuning procedure (`ra-mpcc tune`, `sim/src/tuning.rs`) on the
-/// tuning suite `scenarios/tuning/` (16 encounters, 2 runs each; never a test suite): every h
-/// from 0.5 to 4.8 gives RA-MPCC 0 collisions, 0 goals missed and 2 right-handed violations
-/// there (its lane decisions, not h, decide the passing side), and the tie rule keeps the
-/// paper's value. The result is committed as `scenarios/tuning_h.json`;
-/// `tests/sim/scenario_tuning.rs` fails when this constant differs from its choice. (The
-/// earlier 1.5 had been chosen on the test scenarios.)
-pub const RA_MPCC_SPREAD_H: f64 = 4.8;
+/// Lateral spread factor h of RA-MPCC's J_HO Gaussian (sigma_y = h (b_o + r_disc)): 1.5.
+///
+/// The tuning procedure (`ra-mpcc tune`, `sim/src/tuning.rs`) on the tuning suite
+/// `scenarios/tuning/` (16 encounters, 2 runs each; never a test suite) does not distinguish
+/// any h from 0.5 to 4.8 for RA-MPCC: every value gives 0 collisions, 0 goals missed and 2
+/// right-handed violations (its lane decisions, not h, decide the passing side), so 1.5 is an
+/// optimum of the tuning objective (`tests/sim/scenario_tuning.rs` fails when a default is
+/// not). The procedure's tie rule would take the paper's 4.8; it is not adopted because the
+/// planner's seamanship requirement tests (`tests/planner/seamanship.rs`, open-water scenes
+/// that are no Table I suite) fail with it: at 4.8 the open-water overtake keeps 0.79 m of the
+/// 1.02 m comfort distance (0.85 required), at 3 the open-water head-on turns 1.3 deg to port;
+/// the seamanship weights were set with h = 1.5. (1.5 was first chosen on the paper's test
+/// scenarios; the tuning suite now backs it as tied-optimal, the seamanship tests break the tie.)
+pub const RA_MPCC_SPREAD_H: f64 = 1.5;
 
 /// Lateral spread factor h of LMPCC's J_HO Gaussian: 2, the tuning procedure's choice for
 /// LMPCC on the same tuning suite, tuned on LMPCC's own runs (14 right-handed violations for
 /// h = 0.5-1.25 and 2, 15 for 1.5 and 3, 16 for the paper's 4.8; the tie rule takes the tied
-/// value closest to the paper's). See [`RA_MPCC_SPREAD_H`].
+/// value closest to the paper's; LMPCC has no seamanship terms). See [`RA_MPCC_SPREAD_H`].
 pub const LMPCC_SPREAD_H: f64 = 2.0;
 
 /// The default h of `method` ([`RA_MPCC_SPREAD_H`], [`LMPCC_SPREAD_H`]).

@@ -19,8 +19,9 @@
 //! but does not rank (a 1 s difference over a few runs is not evidence). Every run uses the
 //! deterministic compute budget, so the same command gives the same grid and choice on every
 //! machine. The result records every run and says whether the planner's defaults equal the
-//! choices; `scenarios/tuning_h.json` is the committed result on the committed suite, checked
-//! by `tests/sim/scenario_tuning.rs` against the defaults.
+//! choices or are at least among the tied optima; `scenarios/tuning_h.json` is the committed
+//! result on the committed suite, checked by `tests/sim/scenario_tuning.rs` against the
+//! defaults (each must be a tied optimum of its method).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -330,11 +331,30 @@ pub struct TuneResult {
     pub planner_default: BTreeMap<String, f64>,
     /// Whether every method's planner default equals its chosen value.
     pub default_agrees: bool,
+    /// Per method: the candidates tied at the best objective (the tie rule picks `chosen` among
+    /// them; the tuning suite does not distinguish them). Absent in results written before it
+    /// existed (then empty; [`TuneResult::optimal_values`] recomputes it).
+    #[serde(default)]
+    pub optimal: BTreeMap<String, Vec<f64>>,
+    /// Whether every method's planner default is among its `optimal` candidates.
+    #[serde(default)]
+    pub default_optimal: bool,
     /// Every run of the grid, in the fixed work order (value, scenario, method, run).
     pub records: Vec<TuneRun>,
 }
 
 impl TuneResult {
+    /// Per method: the candidates of `grid` tied at the best objective.
+    pub fn optimal_values(grid: &[TunePoint], methods: &[String]) -> BTreeMap<String, Vec<f64>> {
+        methods
+            .iter()
+            .map(|m| {
+                let best = grid.iter().filter_map(|p| p.per_method.get(m)).map(|s| s.objective).min();
+                (m.clone(), grid.iter().filter(|p| p.per_method.get(m).map(|s| s.objective) == best).map(|p| p.value).collect())
+            })
+            .collect()
+    }
+
     /// Recompute the grid and the choices from `records` with the procedure's rules (what a
     /// recorded result must agree with).
     pub fn recompute(&self) -> (Vec<TunePoint>, BTreeMap<String, f64>) {
@@ -395,9 +415,17 @@ impl std::fmt::Display for TuneResult {
         writeln!(f, "objective: {}", self.objective)?;
         for m in &self.methods {
             let (c, d) = (self.chosen.get(m).copied().unwrap_or(f64::NAN), self.planner_default.get(m).copied().unwrap_or(f64::NAN));
-            writeln!(f, "{m}: chosen {} = {c}, planner default {d}{}", self.param.name(), if c == d { " (agrees)" } else { " (DIFFERS: adopt the choice or say why not)" })?;
+            let tied = self.optimal.get(m).map(|v| v.contains(&d)).unwrap_or(false);
+            let verdict = if c == d {
+                " (agrees)"
+            } else if tied {
+                " (differs from the tie rule's choice but is tied with it: the tuning suite does not distinguish them; say why the tie is broken otherwise)"
+            } else {
+                " (DIFFERS and is not optimal on the tuning suite: adopt the choice)"
+            };
+            writeln!(f, "{m}: chosen {} = {c} (tied optimum: {:?}), planner default {d}{verdict}", self.param.name(), self.optimal.get(m).cloned().unwrap_or_default())?;
         }
-        write!(f, "planner defaults {} the procedure's choices", if self.default_agrees { "equal" } else { "differ from" })
+        write!(f, "planner defaults {} the procedure's choices", if self.default_agrees { "equal" } else if self.default_optimal { "are tied-optimal with" } else { "differ from" })
     }
 }
 
@@ -511,10 +539,14 @@ pub fn tune(opts: &TuneOptions) -> Result<TuneResult, TuneError> {
         chosen: BTreeMap::new(),
         planner_default,
         default_agrees: false,
+        optimal: BTreeMap::new(),
+        default_optimal: false,
         records,
     };
     let (grid, chosen) = result.recompute();
     result.default_agrees = result.methods.iter().all(|m| chosen.get(m) == result.planner_default.get(m));
+    result.optimal = TuneResult::optimal_values(&grid, &result.methods);
+    result.default_optimal = result.methods.iter().all(|m| result.optimal[m].iter().any(|v| Some(v) == result.planner_default.get(m)));
     result.grid = grid;
     result.chosen = chosen;
     Ok(result)

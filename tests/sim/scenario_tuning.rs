@@ -1,6 +1,6 @@
 //! The tuning procedure (`ra-mpcc tune`, `canal_sim::tuning`): refuses a test suite, is
 //! deterministic, chooses by its stated objective and tie rule, and the committed planner
-//! defaults are the procedure's choices on the committed tuning suite.
+//! defaults are optima of the procedure on the committed tuning suite.
 
 use std::path::Path;
 
@@ -62,19 +62,21 @@ fn tuning_is_deterministic_and_chooses_by_the_objective() {
     assert_eq!(two.planner_default["ra-mpcc"], TuneParam::H.planner_default(Method::RaMpcc));
     assert_eq!(two.default_agrees, two.chosen["ra-mpcc"] == two.planner_default["ra-mpcc"]);
     let json = serde_json::to_value(&two).unwrap();
-    for key in ["format", "suite", "suite_fingerprint", "param", "methods", "runs", "seed", "objective", "values", "paper_value", "grid", "chosen", "planner_default", "default_agrees", "records"] {
+    assert!(two.optimal["ra-mpcc"].contains(&two.chosen["ra-mpcc"]));
+    for key in ["format", "suite", "suite_fingerprint", "param", "methods", "runs", "seed", "objective", "values", "paper_value", "grid", "chosen", "planner_default", "default_agrees", "optimal", "default_optimal", "records"] {
         assert!(json.get(key).is_some(), "{key}");
     }
 }
 
 /// The committed tuning result (`scenarios/tuning_h.json`, written by
 /// `ra-mpcc tune --out scenarios/tuning_h.json`) is the procedure's result on the committed
-/// tuning suite, and the planner's h defaults are its choices. Fails when the suite changed
-/// (fingerprint), when the recorded choice does not follow from the recorded runs, when a
-/// default differs from the choice, or when a spot-checked run no longer gives its recorded
-/// outcome (the planner changed: re-run the tuning and adopt its choice).
+/// tuning suite, and the planner's h defaults are optima of it (LMPCC's: its choice). Fails when
+/// the suite changed (fingerprint), when the recorded choice does not follow from the recorded
+/// runs, when a default is not a tied optimum (e.g. the old shared 1.5 for LMPCC), or when a
+/// spot-checked run no longer gives its recorded outcome (the planner changed: re-run the
+/// tuning and adopt its choice).
 #[test]
-fn committed_h_defaults_are_the_tuning_choice() {
+fn committed_h_defaults_are_tuning_optima() {
     let suite = scenarios_dir().join("tuning");
     let recorded = read_result(&scenarios_dir().join("tuning_h.json")).unwrap();
     assert_eq!(recorded.param, TuneParam::H);
@@ -86,10 +88,17 @@ fn committed_h_defaults_are_the_tuning_choice() {
     assert_eq!(grid, recorded.grid);
     assert_eq!(chosen, recorded.chosen);
     assert_eq!(recorded.methods, ["ra-mpcc", "lmpcc"], "both MPC methods are tuned");
+    let optimal = canal_sim::tuning::TuneResult::optimal_values(&grid, &recorded.methods);
     for (m, v) in &recorded.chosen {
         let method = mpc_method(m).unwrap();
-        assert_eq!(TuneParam::H.planner_default(method), *v, "the planner's default h for {m} is not the tuning choice {v} (scenarios/tuning_h.json)");
+        let default = TuneParam::H.planner_default(method);
+        assert!(optimal[m].contains(v));
+        // Each default is an optimum of the tuning objective on the tuning suite: the choice,
+        // or a value tied with it (RA-MPCC: every h ties, see `RA_MPCC_SPREAD_H` for why the
+        // tie is not broken towards the paper's value). LMPCC's default is the choice.
+        assert!(optimal[m].contains(&default), "the planner's default h = {default} for {m} is not an optimum on the tuning suite (tied optima {:?}, choice {v}; scenarios/tuning_h.json)", optimal[m]);
     }
+    assert_eq!(TuneParam::H.planner_default(Method::Lmpcc), recorded.chosen["lmpcc"], "LMPCC's default h is the tuning choice");
     // Spot check: per method, the first run at its chosen value with a violation (else the first
     // at that value) gives the recorded outcome today.
     for (m, v) in &recorded.chosen {
