@@ -3,7 +3,7 @@
 //! setting of [`PlannerSettings`] changed.
 
 use canal_planner::bfs_nmpc::{BfsNmpc, METHOD_NAME as BFS_NMPC};
-use canal_planner::mpcc::{Method, PlannerController, PlannerSettings};
+use canal_planner::mpcc::{Method, PlannerController, PlannerSettings, Seamanship};
 use canal_planner::regulation::RegulationParams;
 
 use crate::eval::MethodRegistry;
@@ -50,7 +50,7 @@ fn paper_h(method: Method) -> PlannerSettings {
 
 /// The ablation variants. `paper_h`: the paper's lateral spread h = 4.8 instead of the tuned
 /// `planner_spread_h` (issue 13.6, 15.3; RA-MPCC 1.5, LMPCC 2), for both MPC methods; `no_row`: RA-MPCC without the
-/// right-of-way cost (Q_RoW = 0, issue 15.2).
+/// right-of-way rule (Q_RoW = 0 and the seamanship give-way decisions off, issue 15.2).
 pub const ABLATIONS: [Ablation; 3] = [
     Ablation { name: "ra-mpcc-paper-h", base: Method::RaMpcc, group: "paper_h", change: "RA-MPCC with the paper's h = 4.8", settings: || paper_h(Method::RaMpcc) },
     Ablation { name: "lmpcc-paper-h", base: Method::Lmpcc, group: "paper_h", change: "LMPCC with the paper's h = 4.8", settings: || paper_h(Method::Lmpcc) },
@@ -58,10 +58,15 @@ pub const ABLATIONS: [Ablation; 3] = [
         name: "ra-mpcc-no-row",
         base: Method::RaMpcc,
         group: "no_row",
-        change: "RA-MPCC without the right-of-way cost J_RoW (Q_RoW = 0)",
+        change: "RA-MPCC without the right-of-way rule: no J_RoW (Q_RoW = 0), no give-way lane offset, speed or port-heading penalty",
         settings: || {
             let s = PlannerSettings::for_method(Method::RaMpcc);
-            PlannerSettings { regulation: RegulationParams { q_row: 0.0, ..s.regulation }, ..s }
+            // The rule acts through J_RoW and through the give-way decisions of the
+            // seamanship terms (the lane offset to starboard, slowing for a priority vessel
+            // from port, no heading to port while giving way): switching J_RoW off alone leaves
+            // the decisions giving way, so the ablation would not show what the rule changes.
+            let seamanship = Seamanship { give_way_offset: 0.0, give_way_speed: false, q_port: 0.0, ..s.seamanship };
+            PlannerSettings { regulation: RegulationParams { q_row: 0.0, ..s.regulation }, seamanship, ..s }
         },
     },
 ];
