@@ -11,9 +11,23 @@
 //!
 //! 1. runs with a collision or a failed (diverged / errored) run: fewer is better;
 //! 2. runs that did not reach the goal: fewer is better;
-//! 3. right-handed violations, summed over the runs: fewer is better.
+//! 3. right-handed violations, summed over the runs: fewer is better;
+//! 4. the comfort-distance shortfall ([`crate::metrics::comfort`]): per encounter,
+//!    max(0, D_c - clearance at the closest point of approach), with D_c the comfort passing
+//!    distance the planner itself asks for (`canal_planner::mpcc::ComfortDistance`,
+//!    clamp(0.45 + 0.05 L + 0.4 |v_rel|, delta, 2) m for the other vessel's length L and the
+//!    relative speed at the CPA), summed over the encounters of all the method's runs and
+//!    ranked in whole [`SHORTFALL_UNIT_M`] = 0.1 m (rounded): less is better. What a mariner
+//!    asks of a pass beyond "no collision, right side": enough room. Among values that are
+//!    equal on 1-3 (for RA-MPCC every h from 0.5 to 4.8 was, with format v2), the one that
+//!    keeps the comfort distance best wins instead of the tie rule.
 //!
-//! Ties (equal on all three) go to the paper's value of the parameter if it is among the tied
+//! The largest heading to port of the path tangent before the CPA of a head-on encounter
+//! (the other seamanship figure of the metric) is recorded per run and value but does not
+//! rank: in the canal scenarios it mixes the return from a lane offset and the path's bends
+//! with port turns, and it does not order the candidates (see the README).
+//!
+//! Ties (equal on all four) go to the paper's value of the parameter if it is among the tied
 //! candidates, otherwise to the tied candidate closest to it (|ln(v / paper)|; then the first
 //! listed): no deviation from the paper without evidence. The mean time to goal is reported
 //! but does not rank (a 1 s difference over a few runs is not evidence). Every run uses the
@@ -35,13 +49,39 @@ use canal_planner::mpcc::{Method, PlannerController, PlannerSettings};
 use canal_planner::regulation::RegulationParams;
 
 use crate::eval::{self, MethodRegistry};
-use crate::metrics::NormZones;
+use crate::metrics::comfort::{ComfortShortfall, COMFORT_SHORTFALL_KEY};
+use crate::metrics::{MetricSet, NormZones};
 use crate::scenario::{self, Scenario, ScenarioError, SuiteManifest, SuiteRole};
 use crate::simulator::{Controller, FactoryError};
 use crate::ComputeModel;
 
+/// The format of a result: v3 adds the seamanship figures to every run and score and the
+/// comfort shortfall to the objective (a v2 result does not read as v3).
+pub const FORMAT: &str = "ra-mpcc-tune-v3";
+
 /// The objective, as written into the result.
-pub const OBJECTIVE: &str = "per method, lexicographic, smaller is better: (1) runs with a collision or that failed, (2) runs that did not reach the goal, (3) right-handed violations summed over the runs; ties go to the paper's value if tied, else to the tied value closest to it (|ln(v / paper)|), then to the first listed; the mean time to goal is reported, not ranked";
+pub const OBJECTIVE: &str = "per method, lexicographic, smaller is better: (1) runs with a collision or that failed, (2) runs that did not reach the goal, (3) right-handed violations summed over the runs, (4) comfort-distance shortfall, per encounter max(0, D_c - clearance at the closest point of approach) with the planner's comfort distance D_c = clamp(0.45 + 0.05 L + 0.4 |v_rel|, delta, 2) m, summed over the runs, in whole 0.1 m; ties go to the paper's value if tied, else to the tied value closest to it (|ln(v / paper)|), then to the first listed; the mean time to goal and the largest port turn in a head-on encounter are reported, not ranked";
+
+/// Number of criteria of the lexicographic objective.
+pub const OBJECTIVE_LEN: usize = 4;
+
+/// The objective of one method at one value: [collision or failed runs, goal-missed runs,
+/// right-handed violations, comfort shortfall in [`SHORTFALL_UNIT_M`] units]; smaller is
+/// better, compared lexicographically.
+pub type Objective = [u64; OBJECTIVE_LEN];
+
+/// The resolution at which the summed comfort shortfall ranks [m]: 0.1 m over all the runs
+/// of a method (differences below it are not evidence; see the module docs).
+pub const SHORTFALL_UNIT_M: f64 = 0.1;
+
+/// The summed comfort shortfall in whole [`SHORTFALL_UNIT_M`] units (rounded to nearest).
+pub fn shortfall_units(shortfall_m: f64) -> u64 {
+    if shortfall_m.is_finite() && shortfall_m > 0.0 {
+        (shortfall_m / SHORTFALL_UNIT_M).round() as u64
+    } else {
+        0
+    }
+}
 
 /// Tuning failures.
 #[derive(Debug, Error)]
@@ -208,6 +248,12 @@ pub struct TuneRun {
     pub lh: u64,
     /// Time to goal [s] (runs that reached it).
     pub time_to_goal: Option<f64>,
+    /// Comfort-distance shortfall summed over the run's encounters [m]
+    /// ([`crate::metrics::comfort`]; 0 for a failed run, which ranks worst already).
+    pub comfort_shortfall_m: f64,
+    /// Largest heading to port of the path tangent before the CPA in the run's head-on
+    /// encounters [deg] ([`crate::metrics::comfort`]).
+    pub head_on_port_turn_deg: f64,
 }
 
 /// The score of one method at one candidate value.
@@ -229,14 +275,21 @@ pub struct TuneScore {
     pub rh_violation_pct_pooled: f64,
     /// Mean time to goal over the runs that reached it [s] (reported, not ranked).
     pub mean_time_to_goal: Option<f64>,
-    /// The objective [collisions + failed, goal missed, RH violations].
-    pub objective: [u64; 3],
+    /// Comfort-distance shortfall summed over the runs' encounters [m] (ranked in
+    /// [`SHORTFALL_UNIT_M`] units).
+    pub comfort_shortfall_m: f64,
+    /// Largest heading to port of the path tangent before the CPA of a head-on encounter,
+    /// over the runs [deg] (reported, not ranked).
+    pub head_on_port_turn_deg: f64,
+    /// The objective [collisions + failed, goal missed, RH violations, comfort shortfall in
+    /// [`SHORTFALL_UNIT_M`] units].
+    pub objective: Objective,
 }
 
 impl TuneScore {
     /// The score of `runs`.
     pub fn of<'a>(runs: impl IntoIterator<Item = &'a TuneRun>) -> Self {
-        let mut s = TuneScore { runs: 0, collision_runs: 0, failed_runs: 0, goal_missed_runs: 0, rh_violations: 0, lh_violations: 0, rh_violation_pct_pooled: 0.0, mean_time_to_goal: None, objective: [0; 3] };
+        let mut s = TuneScore { runs: 0, collision_runs: 0, failed_runs: 0, goal_missed_runs: 0, rh_violations: 0, lh_violations: 0, rh_violation_pct_pooled: 0.0, mean_time_to_goal: None, comfort_shortfall_m: 0.0, head_on_port_turn_deg: 0.0, objective: [0; OBJECTIVE_LEN] };
         let (mut t_sum, mut t_n) = (0.0, 0usize);
         for r in runs {
             s.runs += 1;
@@ -244,6 +297,8 @@ impl TuneScore {
             s.collision_runs += (r.collision && !r.failed) as usize;
             s.rh_violations += r.rh;
             s.lh_violations += r.lh;
+            s.comfort_shortfall_m += r.comfort_shortfall_m;
+            s.head_on_port_turn_deg = s.head_on_port_turn_deg.max(r.head_on_port_turn_deg);
             match r.time_to_goal.filter(|_| r.reached_goal && !r.failed) {
                 Some(t) => {
                     t_sum += t;
@@ -255,7 +310,7 @@ impl TuneScore {
         let total = s.rh_violations + s.lh_violations;
         s.rh_violation_pct_pooled = if total > 0 { 100.0 * s.rh_violations as f64 / total as f64 } else { 0.0 };
         s.mean_time_to_goal = (t_n > 0).then(|| t_sum / t_n as f64);
-        s.objective = [(s.collision_runs + s.failed_runs) as u64, s.goal_missed_runs as u64, s.rh_violations];
+        s.objective = [(s.collision_runs + s.failed_runs) as u64, s.goal_missed_runs as u64, s.rh_violations, shortfall_units(s.comfort_shortfall_m)];
         s
     }
 }
@@ -282,7 +337,7 @@ fn distance_from_paper(value: f64, paper: f64) -> f64 {
 /// The procedure's choice among `(value, objective)` candidates listed in order (see the
 /// module docs): the smallest objective; among the tied, the paper's value, else the one
 /// closest to it, else the first listed. None for no candidates.
-pub fn choose(candidates: &[(f64, [u64; 3])], paper: f64) -> Option<f64> {
+pub fn choose(candidates: &[(f64, Objective)], paper: f64) -> Option<f64> {
     let best = candidates.iter().map(|c| c.1).min()?;
     let tied: Vec<f64> = candidates.iter().filter(|c| c.1 == best).map(|c| c.0).collect();
     if tied.contains(&paper) {
@@ -300,7 +355,7 @@ pub fn choose(candidates: &[(f64, [u64; 3])], paper: f64) -> Option<f64> {
 /// The result of a tuning run (written as JSON).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TuneResult {
-    /// "ra-mpcc-tune-v2".
+    /// [`FORMAT`].
     pub format: String,
     /// Suite directory.
     pub suite: String,
@@ -370,7 +425,7 @@ impl TuneResult {
             .methods
             .iter()
             .filter_map(|m| {
-                let c: Vec<(f64, [u64; 3])> = grid.iter().map(|p| (p.value, p.per_method[m].objective)).collect();
+                let c: Vec<(f64, Objective)> = grid.iter().map(|p| (p.value, p.per_method[m].objective)).collect();
                 choose(&c, self.paper_value).map(|v| (m.clone(), v))
             })
             .collect();
@@ -383,7 +438,7 @@ impl std::fmt::Display for TuneResult {
         writeln!(f, "tuning {} on {} ({} scenarios x {} runs, methods {}, each tuned on its own runs):", self.param.name(), self.suite, self.scenarios.len(), self.runs, self.methods.join(", "))?;
         for m in &self.methods {
             writeln!(f, "{m}:")?;
-            writeln!(f, "{:>8} {:>6} {:>10} {:>7} {:>11} {:>6} {:>6} {:>9} {:>11}", self.param.name(), "runs", "collisions", "failed", "goal missed", "RH", "LH", "% RH pool", "time goal s")?;
+            writeln!(f, "{:>8} {:>6} {:>10} {:>7} {:>11} {:>6} {:>6} {:>9} {:>11} {:>11} {:>13} {:>11}", self.param.name(), "runs", "collisions", "failed", "goal missed", "RH", "LH", "% RH pool", "shortfall m", "(0.1 m units)", "port deg HO", "time goal s")?;
             for p in &self.grid {
                 let Some(s) = p.per_method.get(m) else { continue };
                 let mut tags = Vec::new();
@@ -398,7 +453,7 @@ impl std::fmt::Display for TuneResult {
                 }
                 writeln!(
                     f,
-                    "{:>8} {:>6} {:>10} {:>7} {:>11} {:>6} {:>6} {:>9.1} {:>11.1}{}",
+                    "{:>8} {:>6} {:>10} {:>7} {:>11} {:>6} {:>6} {:>9.1} {:>11.2} {:>13} {:>11.1} {:>11.1}{}",
                     p.value,
                     s.runs,
                     s.collision_runs,
@@ -407,6 +462,9 @@ impl std::fmt::Display for TuneResult {
                     s.rh_violations,
                     s.lh_violations,
                     s.rh_violation_pct_pooled,
+                    s.comfort_shortfall_m,
+                    s.objective[3],
+                    s.head_on_port_turn_deg,
                     s.mean_time_to_goal.unwrap_or(f64::NAN),
                     if tags.is_empty() { String::new() } else { format!("   <- {}", tags.join(", ")) }
                 )?;
@@ -450,13 +508,21 @@ pub fn suite_fingerprint(dir: &Path) -> Result<String, TuneError> {
     Ok(format!("{h:016x}"))
 }
 
+/// The metrics a tuning run is scored with: the standard ones and the seamanship figures
+/// ([`ComfortShortfall`]).
+fn tuning_metrics() -> Result<MetricSet, TuneError> {
+    let mut set = crate::metrics::try_standard_metrics().map_err(|e| TuneError::InvalidOptions(e.to_string()))?;
+    set.push(ComfortShortfall).map_err(|e| TuneError::InvalidOptions(e.to_string()))?;
+    Ok(set)
+}
+
 /// Score one run (`scenario` / `method` / `run` at `value`).
 fn score_run(s: &Scenario, method: &str, run: usize, value: f64, seed: u64, registry: &MethodRegistry, zones: &NormZones, metric_set: &crate::metrics::MetricSet) -> TuneRun {
     let agent = eval::run_one_with(s, method, run, seed, registry, zones, ComputeModel::default(), metric_set)
         .ok()
         .filter(|(rec, _)| rec.divergence.is_none())
         .and_then(|(_, agents)| agents.into_iter().find(|a| a.vessel == 0));
-    let mut out = TuneRun { value, scenario: s.name().to_string(), method: method.to_string(), run, failed: true, collision: false, reached_goal: false, rh: 0, lh: 0, time_to_goal: None };
+    let mut out = TuneRun { value, scenario: s.name().to_string(), method: method.to_string(), run, failed: true, collision: false, reached_goal: false, rh: 0, lh: 0, time_to_goal: None, comfort_shortfall_m: 0.0, head_on_port_turn_deg: 0.0 };
     if let Some(a) = agent {
         let count = |k: &str| a.values.get(k).and_then(|v| v.as_u64()).unwrap_or(0);
         out.failed = false;
@@ -465,6 +531,10 @@ fn score_run(s: &Scenario, method: &str, run: usize, value: f64, seed: u64, regi
         out.rh = count("rh_violations");
         out.lh = count("lh_violations");
         out.time_to_goal = a.number("time_to_goal").filter(|_| out.reached_goal);
+        let sea = a.values.get(COMFORT_SHORTFALL_KEY);
+        let real = |k: &str| sea.and_then(|v| v[k].as_f64()).unwrap_or(0.0);
+        out.comfort_shortfall_m = real("comfort_shortfall_m");
+        out.head_on_port_turn_deg = real("head_on_port_turn_deg");
     }
     out
 }
@@ -476,7 +546,7 @@ pub fn rerun(suite_dir: &Path, param: TuneParam, record: &TuneRun, seed: u64) ->
     let s = scenarios.iter().find(|s| s.name() == record.scenario).ok_or_else(|| TuneError::InvalidOptions(format!("no scenario {} in {}", record.scenario, suite_dir.display())))?;
     let registry = variant_registry(param, record.value);
     registry.get(&record.method)?;
-    Ok(score_run(s, &record.method, record.run, record.value, seed, &registry, &NormZones::default(), &crate::metrics::standard_metrics()))
+    Ok(score_run(s, &record.method, record.run, record.value, seed, &registry, &NormZones::default(), &tuning_metrics()?))
 }
 
 /// Run the tuning procedure (see the module docs).
@@ -516,7 +586,7 @@ pub fn tune(opts: &TuneOptions) -> Result<TuneResult, TuneError> {
         }
     }
     let zones = NormZones::default();
-    let metric_set = crate::metrics::standard_metrics();
+    let metric_set = tuning_metrics()?;
     let run = |&(vi, si, m, r): &(usize, usize, &str, usize)| score_run(&scenarios[si], m, r, opts.values[vi], opts.seed, &registries[vi], &zones, &metric_set);
     let records: Vec<TuneRun> = match opts.threads {
         Some(n) => rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|e| TuneError::InvalidOptions(e.to_string()))?.install(|| work.par_iter().map(run).collect()),
@@ -524,7 +594,7 @@ pub fn tune(opts: &TuneOptions) -> Result<TuneResult, TuneError> {
     };
     let planner_default: BTreeMap<String, f64> = mpc.iter().map(|m| (m.name().to_string(), opts.param.planner_default(*m))).collect();
     let mut result = TuneResult {
-        format: "ra-mpcc-tune-v2".into(),
+        format: FORMAT.into(),
         suite: opts.suite_dir.display().to_string(),
         suite_fingerprint: suite_fingerprint(&opts.suite_dir)?,
         scenarios: scenarios.iter().map(|s| s.name().to_string()).collect(),

@@ -91,6 +91,7 @@ use canal_planner::world::ObservedVessel;
 
 use crate::simulator::{RunRecord, VesselInfo};
 
+pub mod comfort;
 pub mod encounter;
 mod metric;
 pub mod reliability;
