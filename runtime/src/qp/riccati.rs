@@ -211,11 +211,37 @@ fn factor_shifted(s: &mut LqStage<'_>, eps: f64) -> Result<bool, ()> {
 /// dropped); `lp_ok = false` when `P` has non-finite entries or, if `P` may be indefinite
 /// (`indefinite_ok`), when any pivot was dropped: the square-root form would then silently
 /// replace `P` by a semidefinite part of it.
+///
+/// With `indefinite_ok` any dropped pivot means `lp_ok = false` (and `lp` unused), so the
+/// factorisation stops at the first pivot that is not positive and finite: a diagonal entry
+/// of `P` that is not in `(0, inf)` fails it at once (a pivot is its diagonal entry minus
+/// squares, never larger in floating point), else the strict Cholesky, whose column
+/// operations are those of the PSD one while no pivot is dropped, so an accepted `lp` is
+/// bit for bit the PSD factor (its strict upper triangle zeroed as there).
 fn factor_p(s: &mut LqStage<'_>, indefinite_ok: bool) {
     let nx = s.nx;
+    if indefinite_ok {
+        if !(0..nx).all(|i| {
+            let d = s.pm[i + i * nx];
+            d > 0.0 && d.is_finite()
+        }) {
+            s.lp_ok = false;
+            return;
+        }
+        s.lp.copy_from_slice(&s.pm[..nx * nx]);
+        if la::cholesky(nx, s.lp).is_err() {
+            s.lp_ok = false;
+            return;
+        }
+        for j in 1..nx {
+            s.lp[j * nx..j * nx + j].iter_mut().for_each(|v| *v = 0.0);
+        }
+        s.lp_ok = s.lp.iter().all(|v| v.is_finite());
+        return;
+    }
     s.lp.copy_from_slice(&s.pm[..nx * nx]);
-    let dropped = la::cholesky_psd(nx, s.lp, PSD_PIVOT_TOL);
-    s.lp_ok = s.lp.iter().all(|v| v.is_finite()) && !(indefinite_ok && dropped > 0);
+    la::cholesky_psd(nx, s.lp, PSD_PIVOT_TOL);
+    s.lp_ok = s.lp.iter().all(|v| v.is_finite());
 }
 
 /// Vector pass and forward substitution: from `gc` and `rb` writes `dz` and `dpi`.
