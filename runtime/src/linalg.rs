@@ -271,9 +271,22 @@ pub fn gemv_t(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y
 /// symmetric): the lower triangle is computed and mirrored. `A`, `B` are `k x n`.
 pub fn gemm_tn_sym(n: usize, k: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
     debug_assert!(a.len() >= k * n && b.len() >= k * n && c.len() >= n * n);
-    if k == 0 {
-        return;
+    // Small inner dimensions (a state dimension) get a copy with `k` known at compile time:
+    // the same operations in the same order, without the loop and bounds overhead.
+    match k {
+        0 => {}
+        4 => gemm_tn_sym_k(n, 4, a, b, c),
+        5 => gemm_tn_sym_k(n, 5, a, b, c),
+        6 => gemm_tn_sym_k(n, 6, a, b, c),
+        7 => gemm_tn_sym_k(n, 7, a, b, c),
+        8 => gemm_tn_sym_k(n, 8, a, b, c),
+        _ => gemm_tn_sym_k(n, k, a, b, c),
     }
+}
+
+/// [`gemm_tn_sym`] for `k > 0` (inlined into each call with a constant `k`).
+#[inline(always)]
+fn gemm_tn_sym_k(n: usize, k: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
     let (a, b, c) = (&a[..k * n], &b[..k * n], &mut c[..n * n]);
     let mut j = 0;
     while j + 1 < n {
@@ -289,9 +302,21 @@ pub fn gemm_tn_sym(n: usize, k: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
 /// pair and written to both triangles.
 pub fn syrk_tn(n: usize, k: usize, alpha: f64, a: &[f64], c: &mut [f64]) {
     debug_assert!(a.len() >= k * n && c.len() >= n * n);
-    if k == 0 {
-        return;
+    // as in `gemm_tn_sym`: small `k` with a compile-time constant, same operations
+    match k {
+        0 => {}
+        4 => syrk_tn_k(n, 4, alpha, a, c),
+        5 => syrk_tn_k(n, 5, alpha, a, c),
+        6 => syrk_tn_k(n, 6, alpha, a, c),
+        7 => syrk_tn_k(n, 7, alpha, a, c),
+        8 => syrk_tn_k(n, 8, alpha, a, c),
+        _ => syrk_tn_k(n, k, alpha, a, c),
     }
+}
+
+/// [`syrk_tn`] for `k > 0` (inlined into each call with a constant `k`).
+#[inline(always)]
+fn syrk_tn_k(n: usize, k: usize, alpha: f64, a: &[f64], c: &mut [f64]) {
     let a = &a[..k * n];
     let c = &mut c[..n * n];
     let mut j = 0;
@@ -859,9 +884,10 @@ mod tests {
     #[test]
     fn symmetric_products_round_like_one_dot_per_pair() {
         // syrk_tn, syrk_tn_diag, gemm_tn_sym and gemm_tn (register blocks of dot products) must
-        // give bit for bit what one `dot` per output entry gives, for every parity of n and k.
+        // give bit for bit what one `dot` per output entry gives, for every parity of n and k
+        // (4..=8 are the compile-time-constant copies).
         for n in 1..=12 {
-            for k in [1, 2, 3, 4, 5, 7, 8, 11, 12, 13] {
+            for k in [1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 13] {
                 let a: alloc::vec::Vec<f64> = (0..k * n).map(|v| ((v * 37 % 101) as f64) * 0.013 - 0.6).collect();
                 let b: alloc::vec::Vec<f64> = (0..k * n).map(|v| ((v * 53 % 89) as f64) * 0.021 - 0.9).collect();
                 let w: alloc::vec::Vec<f64> = (0..k).map(|v| 0.5 + v as f64 * 0.37).collect();
