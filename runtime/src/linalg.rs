@@ -17,6 +17,22 @@ pub fn abs(x: f64) -> f64 {
 /// `y = beta * y + alpha * A x`, `A` is `m x n`.
 #[inline]
 pub fn gemv_n(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
+    // small row counts (state / input dimensions) get a copy with `m` known at compile time:
+    // the same operations in the same order, without the loop and bounds overhead
+    match m {
+        4 => gemv_n_k(4, n, alpha, a, x, beta, y),
+        5 => gemv_n_k(5, n, alpha, a, x, beta, y),
+        6 => gemv_n_k(6, n, alpha, a, x, beta, y),
+        7 => gemv_n_k(7, n, alpha, a, x, beta, y),
+        8 => gemv_n_k(8, n, alpha, a, x, beta, y),
+        _ => gemv_n_k(m, n, alpha, a, x, beta, y),
+    }
+}
+
+/// [`gemv_n`] (inlined into each call with a constant `m`).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gemv_n_k(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
     debug_assert!(a.len() >= m * n && x.len() >= n && y.len() >= m);
     let y = &mut y[..m];
     if beta == 0.0 {
@@ -232,6 +248,21 @@ impl F2 {
 /// `y = beta * y + alpha * A^T x`, `A` is `m x n` (so `x` has `m` entries, `y` has `n`).
 #[inline]
 pub fn gemv_t(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
+    // small dot lengths `m` get a compile-time-constant copy (same operations, as in `gemv_n`)
+    match m {
+        4 => gemv_t_k(4, n, alpha, a, x, beta, y),
+        5 => gemv_t_k(5, n, alpha, a, x, beta, y),
+        6 => gemv_t_k(6, n, alpha, a, x, beta, y),
+        7 => gemv_t_k(7, n, alpha, a, x, beta, y),
+        8 => gemv_t_k(8, n, alpha, a, x, beta, y),
+        _ => gemv_t_k(m, n, alpha, a, x, beta, y),
+    }
+}
+
+/// [`gemv_t`] (inlined into each call with a constant `m`).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gemv_t_k(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
     debug_assert!(a.len() >= m * n && x.len() >= m && y.len() >= n);
     if m == 0 {
         for yj in y[..n].iter_mut() {
@@ -378,6 +409,21 @@ fn sym_last(n: usize, k: usize, a: &[f64], y: &[f64], c: &mut [f64], f: impl Fn(
 /// `C = beta * C + alpha * A B`, `A` is `m x k`, `B` is `k x n`, `C` is `m x n`.
 #[allow(clippy::too_many_arguments)]
 pub fn gemm_nn(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], beta: f64, c: &mut [f64]) {
+    // small row counts get a compile-time-constant copy (same operations, as in `gemv_n`)
+    match m {
+        4 => gemm_nn_k(4, n, k, alpha, a, b, beta, c),
+        5 => gemm_nn_k(5, n, k, alpha, a, b, beta, c),
+        6 => gemm_nn_k(6, n, k, alpha, a, b, beta, c),
+        7 => gemm_nn_k(7, n, k, alpha, a, b, beta, c),
+        8 => gemm_nn_k(8, n, k, alpha, a, b, beta, c),
+        _ => gemm_nn_k(m, n, k, alpha, a, b, beta, c),
+    }
+}
+
+/// [`gemm_nn`] (inlined into each call with a constant `m`).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gemm_nn_k(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], beta: f64, c: &mut [f64]) {
     debug_assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
     let mut j = 0;
     if m > 0 {
@@ -389,14 +435,14 @@ pub fn gemm_nn(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], b
         }
     }
     for j in j..n {
-        gemv_n(m, k, alpha, a, &b[j * k..j * k + k], beta, &mut c[j * m..j * m + m]);
+        gemv_n_k(m, k, alpha, a, &b[j * k..j * k + k], beta, &mut c[j * m..j * m + m]);
     }
 }
 
 /// `gemv_n` for two vectors `x0`, `x1` at once (`m > 0`), sharing the loads of `A`; each
 /// `y` entry receives the operations `gemv_n` performs, in its order.
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 fn gemv_n2(m: usize, n: usize, alpha: f64, a: &[f64], x0: &[f64], x1: &[f64], beta: f64, y0: &mut [f64], y1: &mut [f64]) {
     let (y0, y1) = (&mut y0[..m], &mut y1[..m]);
     for y in [&mut *y0, &mut *y1] {
@@ -838,7 +884,7 @@ mod tests {
     fn blocked_kernels_round_like_the_plain_loops() {
         // gemv_n (four columns per pass), gemv_t and syrk_tn (two dot products per pass) must
         // give bit for bit what one column / one dot product at a time gives.
-        for (m, n) in [(7, 11), (15, 11), (4, 7), (3, 1), (5, 4), (1, 3), (7, 6), (12, 5), (12, 8), (4, 2)] {
+        for (m, n) in [(7, 11), (15, 11), (4, 7), (3, 1), (5, 4), (1, 3), (7, 6), (12, 5), (12, 8), (4, 2), (6, 9), (8, 13), (8, 1)] {
             let a: alloc::vec::Vec<f64> = (0..m * n).map(|v| ((v * 37 % 101) as f64) * 0.013 - 0.6).collect();
             let xm: alloc::vec::Vec<f64> = (0..m).map(|v| 0.7 - v as f64 * 0.11).collect();
             let xn: alloc::vec::Vec<f64> = (0..n).map(|v| 0.3 + v as f64 * 0.17).collect();
