@@ -613,6 +613,20 @@ pub fn symmetrize(n: usize, a: &mut [f64]) {
 /// Returns `Err(j)` with the first column whose pivot is not positive and finite, i.e. the
 /// matrix is not (numerically) positive definite.
 pub fn cholesky(n: usize, a: &mut [f64]) -> Result<(), usize> {
+    // small orders get a compile-time-constant copy (same operations, as in `gemv_n`)
+    match n {
+        4 => cholesky_k(4, a),
+        5 => cholesky_k(5, a),
+        6 => cholesky_k(6, a),
+        7 => cholesky_k(7, a),
+        8 => cholesky_k(8, a),
+        _ => cholesky_k(n, a),
+    }
+}
+
+/// [`cholesky`] (inlined into each call with a constant `n`).
+#[inline(always)]
+fn cholesky_k(n: usize, a: &mut [f64]) -> Result<(), usize> {
     debug_assert!(a.len() >= n * n);
     let a = &mut a[..n * n];
     for j in 0..n {
@@ -685,6 +699,20 @@ pub fn cholesky_psd(n: usize, a: &mut [f64], rel_tol: f64) -> usize {
 
 /// Solves `L x = b` in place (`L` lower triangular `n x n`, `x` holds `b` on entry).
 pub fn trsv_ln(n: usize, l: &[f64], x: &mut [f64]) {
+    // small orders get a compile-time-constant copy (same operations, as in `gemv_n`)
+    match n {
+        4 => trsv_ln_k(4, l, x),
+        5 => trsv_ln_k(5, l, x),
+        6 => trsv_ln_k(6, l, x),
+        7 => trsv_ln_k(7, l, x),
+        8 => trsv_ln_k(8, l, x),
+        _ => trsv_ln_k(n, l, x),
+    }
+}
+
+/// [`trsv_ln`] (inlined into each call with a constant `n`).
+#[inline(always)]
+fn trsv_ln_k(n: usize, l: &[f64], x: &mut [f64]) {
     debug_assert!(l.len() >= n * n && x.len() >= n);
     let x = &mut x[..n];
     for (j, col) in l[..n * n].chunks_exact(n).enumerate() {
@@ -699,6 +727,20 @@ pub fn trsv_ln(n: usize, l: &[f64], x: &mut [f64]) {
 
 /// Solves `L^T x = b` in place (`L` lower triangular `n x n`).
 pub fn trsv_lt(n: usize, l: &[f64], x: &mut [f64]) {
+    // small orders get a compile-time-constant copy (same operations, as in `gemv_n`)
+    match n {
+        4 => trsv_lt_k(4, l, x),
+        5 => trsv_lt_k(5, l, x),
+        6 => trsv_lt_k(6, l, x),
+        7 => trsv_lt_k(7, l, x),
+        8 => trsv_lt_k(8, l, x),
+        _ => trsv_lt_k(n, l, x),
+    }
+}
+
+/// [`trsv_lt`] (inlined into each call with a constant `n`).
+#[inline(always)]
+fn trsv_lt_k(n: usize, l: &[f64], x: &mut [f64]) {
     debug_assert!(l.len() >= n * n && x.len() >= n);
     let x = &mut x[..n];
     for (j, col) in l[..n * n].chunks_exact(n).enumerate().rev() {
@@ -714,8 +756,22 @@ pub fn trsv_lt(n: usize, l: &[f64], x: &mut [f64]) {
 /// Solves `L X = B` in place for `m` right-hand sides (`B` is `n x m`).
 pub fn trsm_lln(n: usize, m: usize, l: &[f64], b: &mut [f64]) {
     debug_assert!(b.len() >= n * m);
+    // small orders get a compile-time-constant copy (same operations, as in `gemv_n`)
+    match n {
+        4 => trsm_lln_k(4, m, l, b),
+        5 => trsm_lln_k(5, m, l, b),
+        6 => trsm_lln_k(6, m, l, b),
+        7 => trsm_lln_k(7, m, l, b),
+        8 => trsm_lln_k(8, m, l, b),
+        _ => trsm_lln_k(n, m, l, b),
+    }
+}
+
+/// [`trsm_lln`] (inlined into each call with a constant `n`).
+#[inline(always)]
+fn trsm_lln_k(n: usize, m: usize, l: &[f64], b: &mut [f64]) {
     for j in 0..m {
-        trsv_ln(n, l, &mut b[j * n..j * n + n]);
+        trsv_ln_k(n, l, &mut b[j * n..j * n + n]);
     }
 }
 
@@ -967,6 +1023,33 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn constant_order_copies_round_like_the_generic_loops() {
+        // cholesky, trsv_ln, trsv_lt and trsm_lln dispatch orders 4..=8 to copies with the
+        // order known at compile time: bit for bit the generic code (order hidden by black_box).
+        for n in 1..=10 {
+            let g = core::hint::black_box(n);
+            let a = spd(n, 7 + n as u64);
+            let (mut l, mut r) = (a.clone(), a.clone());
+            cholesky(n, &mut l).unwrap();
+            cholesky_k(g, &mut r).unwrap();
+            assert_eq!(l.iter().map(|v| v.to_bits()).collect::<alloc::vec::Vec<_>>(), r.iter().map(|v| v.to_bits()).collect::<alloc::vec::Vec<_>>());
+            let b: alloc::vec::Vec<f64> = (0..3 * n).map(|v| ((v * 37 % 101) as f64) * 0.013 - 0.6).collect();
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<alloc::vec::Vec<_>>();
+            let (mut x, mut y) = (b.clone(), b.clone());
+            trsv_ln(n, &l, &mut x);
+            trsv_ln_k(g, &l, &mut y);
+            assert_eq!(bits(&x), bits(&y));
+            trsv_lt(n, &l, &mut x);
+            trsv_lt_k(g, &l, &mut y);
+            assert_eq!(bits(&x), bits(&y));
+            let (mut x, mut y) = (b.clone(), b.clone());
+            trsm_lln(n, 3, &l, &mut x);
+            trsm_lln_k(g, 3, &l, &mut y);
+            assert_eq!(bits(&x), bits(&y));
         }
     }
 
