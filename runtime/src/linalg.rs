@@ -25,6 +25,10 @@ pub fn gemv_n(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y
         6 => gemv_n_k(6, n, alpha, a, x, beta, y),
         7 => gemv_n_k(7, n, alpha, a, x, beta, y),
         8 => gemv_n_k(8, n, alpha, a, x, beta, y),
+        9 => gemv_n_k(9, n, alpha, a, x, beta, y),
+        10 => gemv_n_k(10, n, alpha, a, x, beta, y),
+        11 => gemv_n_k(11, n, alpha, a, x, beta, y),
+        12 => gemv_n_k(12, n, alpha, a, x, beta, y),
         _ => gemv_n_k(m, n, alpha, a, x, beta, y),
     }
 }
@@ -255,6 +259,10 @@ pub fn gemv_t(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y
         6 => gemv_t_k(6, n, alpha, a, x, beta, y),
         7 => gemv_t_k(7, n, alpha, a, x, beta, y),
         8 => gemv_t_k(8, n, alpha, a, x, beta, y),
+        9 => gemv_t_k(9, n, alpha, a, x, beta, y),
+        10 => gemv_t_k(10, n, alpha, a, x, beta, y),
+        11 => gemv_t_k(11, n, alpha, a, x, beta, y),
+        12 => gemv_t_k(12, n, alpha, a, x, beta, y),
         _ => gemv_t_k(m, n, alpha, a, x, beta, y),
     }
 }
@@ -940,7 +948,7 @@ mod tests {
     fn blocked_kernels_round_like_the_plain_loops() {
         // gemv_n (four columns per pass), gemv_t and syrk_tn (two dot products per pass) must
         // give bit for bit what one column / one dot product at a time gives.
-        for (m, n) in [(7, 11), (15, 11), (4, 7), (3, 1), (5, 4), (1, 3), (7, 6), (12, 5), (12, 8), (4, 2), (6, 9), (8, 13), (8, 1)] {
+        for (m, n) in [(7, 11), (15, 11), (4, 7), (3, 1), (5, 4), (1, 3), (7, 6), (12, 5), (12, 8), (4, 2), (6, 9), (8, 13), (8, 1), (9, 5), (10, 7), (11, 11)] {
             let a: alloc::vec::Vec<f64> = (0..m * n).map(|v| ((v * 37 % 101) as f64) * 0.013 - 0.6).collect();
             let xm: alloc::vec::Vec<f64> = (0..m).map(|v| 0.7 - v as f64 * 0.11).collect();
             let xn: alloc::vec::Vec<f64> = (0..n).map(|v| 0.3 + v as f64 * 0.17).collect();
