@@ -561,6 +561,24 @@ pub fn gemm_tn(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], b
 
 /// `C += A^T diag(w) A`, `A` is `k x n`, `C` is `n x n` (both triangles are written).
 pub fn syrk_tn_diag(n: usize, k: usize, a: &[f64], w: &[f64], c: &mut [f64]) {
+    // small row counts `k` get a compile-time-constant copy (same operations, as in `gemv_n`)
+    match k {
+        4 => syrk_tn_diag_k(n, 4, a, w, c),
+        5 => syrk_tn_diag_k(n, 5, a, w, c),
+        6 => syrk_tn_diag_k(n, 6, a, w, c),
+        7 => syrk_tn_diag_k(n, 7, a, w, c),
+        8 => syrk_tn_diag_k(n, 8, a, w, c),
+        9 => syrk_tn_diag_k(n, 9, a, w, c),
+        10 => syrk_tn_diag_k(n, 10, a, w, c),
+        11 => syrk_tn_diag_k(n, 11, a, w, c),
+        12 => syrk_tn_diag_k(n, 12, a, w, c),
+        _ => syrk_tn_diag_k(n, k, a, w, c),
+    }
+}
+
+/// [`syrk_tn_diag`] (inlined into each call with a constant `k`).
+#[inline(always)]
+fn syrk_tn_diag_k(n: usize, k: usize, a: &[f64], w: &[f64], c: &mut [f64]) {
     debug_assert!(a.len() >= k * n && w.len() >= k && c.len() >= n * n);
     if k == 0 {
         return;
@@ -995,9 +1013,9 @@ mod tests {
     fn symmetric_products_round_like_one_dot_per_pair() {
         // syrk_tn, syrk_tn_diag, gemm_tn_sym and gemm_tn (register blocks of dot products) must
         // give bit for bit what one `dot` per output entry gives, for every parity of n and k
-        // (4..=8 are the compile-time-constant copies).
+        // (4..=8, for syrk_tn_diag 4..=12, are the compile-time-constant copies).
         for n in 1..=12 {
-            for k in [1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 13] {
+            for k in [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13] {
                 let a: alloc::vec::Vec<f64> = (0..k * n).map(|v| ((v * 37 % 101) as f64) * 0.013 - 0.6).collect();
                 let b: alloc::vec::Vec<f64> = (0..k * n).map(|v| ((v * 53 % 89) as f64) * 0.021 - 0.9).collect();
                 let w: alloc::vec::Vec<f64> = (0..k).map(|v| 0.5 + v as f64 * 0.37).collect();
