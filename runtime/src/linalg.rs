@@ -17,6 +17,26 @@ pub fn abs(x: f64) -> f64 {
 /// `y = beta * y + alpha * A x`, `A` is `m x n`.
 #[inline]
 pub fn gemv_n(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
+    // small row counts (state / input dimensions) get a copy with `m` known at compile time:
+    // the same operations in the same order, without the loop and bounds overhead
+    match m {
+        4 => gemv_n_k(4, n, alpha, a, x, beta, y),
+        5 => gemv_n_k(5, n, alpha, a, x, beta, y),
+        6 => gemv_n_k(6, n, alpha, a, x, beta, y),
+        7 => gemv_n_k(7, n, alpha, a, x, beta, y),
+        8 => gemv_n_k(8, n, alpha, a, x, beta, y),
+        9 => gemv_n_k(9, n, alpha, a, x, beta, y),
+        10 => gemv_n_k(10, n, alpha, a, x, beta, y),
+        11 => gemv_n_k(11, n, alpha, a, x, beta, y),
+        12 => gemv_n_k(12, n, alpha, a, x, beta, y),
+        _ => gemv_n_k(m, n, alpha, a, x, beta, y),
+    }
+}
+
+/// [`gemv_n`] (inlined into each call with a constant `m`).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gemv_n_k(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
     debug_assert!(a.len() >= m * n && x.len() >= n && y.len() >= m);
     let y = &mut y[..m];
     if beta == 0.0 {
@@ -232,6 +252,25 @@ impl F2 {
 /// `y = beta * y + alpha * A^T x`, `A` is `m x n` (so `x` has `m` entries, `y` has `n`).
 #[inline]
 pub fn gemv_t(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
+    // small dot lengths `m` get a compile-time-constant copy (same operations, as in `gemv_n`)
+    match m {
+        4 => gemv_t_k(4, n, alpha, a, x, beta, y),
+        5 => gemv_t_k(5, n, alpha, a, x, beta, y),
+        6 => gemv_t_k(6, n, alpha, a, x, beta, y),
+        7 => gemv_t_k(7, n, alpha, a, x, beta, y),
+        8 => gemv_t_k(8, n, alpha, a, x, beta, y),
+        9 => gemv_t_k(9, n, alpha, a, x, beta, y),
+        10 => gemv_t_k(10, n, alpha, a, x, beta, y),
+        11 => gemv_t_k(11, n, alpha, a, x, beta, y),
+        12 => gemv_t_k(12, n, alpha, a, x, beta, y),
+        _ => gemv_t_k(m, n, alpha, a, x, beta, y),
+    }
+}
+
+/// [`gemv_t`] (inlined into each call with a constant `m`).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gemv_t_k(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
     debug_assert!(a.len() >= m * n && x.len() >= m && y.len() >= n);
     if m == 0 {
         for yj in y[..n].iter_mut() {
@@ -271,9 +310,22 @@ pub fn gemv_t(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y
 /// symmetric): the lower triangle is computed and mirrored. `A`, `B` are `k x n`.
 pub fn gemm_tn_sym(n: usize, k: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
     debug_assert!(a.len() >= k * n && b.len() >= k * n && c.len() >= n * n);
-    if k == 0 {
-        return;
+    // Small inner dimensions (a state dimension) get a copy with `k` known at compile time:
+    // the same operations in the same order, without the loop and bounds overhead.
+    match k {
+        0 => {}
+        4 => gemm_tn_sym_k(n, 4, a, b, c),
+        5 => gemm_tn_sym_k(n, 5, a, b, c),
+        6 => gemm_tn_sym_k(n, 6, a, b, c),
+        7 => gemm_tn_sym_k(n, 7, a, b, c),
+        8 => gemm_tn_sym_k(n, 8, a, b, c),
+        _ => gemm_tn_sym_k(n, k, a, b, c),
     }
+}
+
+/// [`gemm_tn_sym`] for `k > 0` (inlined into each call with a constant `k`).
+#[inline(always)]
+fn gemm_tn_sym_k(n: usize, k: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
     let (a, b, c) = (&a[..k * n], &b[..k * n], &mut c[..n * n]);
     let mut j = 0;
     while j + 1 < n {
@@ -289,9 +341,21 @@ pub fn gemm_tn_sym(n: usize, k: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
 /// pair and written to both triangles.
 pub fn syrk_tn(n: usize, k: usize, alpha: f64, a: &[f64], c: &mut [f64]) {
     debug_assert!(a.len() >= k * n && c.len() >= n * n);
-    if k == 0 {
-        return;
+    // as in `gemm_tn_sym`: small `k` with a compile-time constant, same operations
+    match k {
+        0 => {}
+        4 => syrk_tn_k(n, 4, alpha, a, c),
+        5 => syrk_tn_k(n, 5, alpha, a, c),
+        6 => syrk_tn_k(n, 6, alpha, a, c),
+        7 => syrk_tn_k(n, 7, alpha, a, c),
+        8 => syrk_tn_k(n, 8, alpha, a, c),
+        _ => syrk_tn_k(n, k, alpha, a, c),
     }
+}
+
+/// [`syrk_tn`] for `k > 0` (inlined into each call with a constant `k`).
+#[inline(always)]
+fn syrk_tn_k(n: usize, k: usize, alpha: f64, a: &[f64], c: &mut [f64]) {
     let a = &a[..k * n];
     let c = &mut c[..n * n];
     let mut j = 0;
@@ -353,6 +417,21 @@ fn sym_last(n: usize, k: usize, a: &[f64], y: &[f64], c: &mut [f64], f: impl Fn(
 /// `C = beta * C + alpha * A B`, `A` is `m x k`, `B` is `k x n`, `C` is `m x n`.
 #[allow(clippy::too_many_arguments)]
 pub fn gemm_nn(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], beta: f64, c: &mut [f64]) {
+    // small row counts get a compile-time-constant copy (same operations, as in `gemv_n`)
+    match m {
+        4 => gemm_nn_k(4, n, k, alpha, a, b, beta, c),
+        5 => gemm_nn_k(5, n, k, alpha, a, b, beta, c),
+        6 => gemm_nn_k(6, n, k, alpha, a, b, beta, c),
+        7 => gemm_nn_k(7, n, k, alpha, a, b, beta, c),
+        8 => gemm_nn_k(8, n, k, alpha, a, b, beta, c),
+        _ => gemm_nn_k(m, n, k, alpha, a, b, beta, c),
+    }
+}
+
+/// [`gemm_nn`] (inlined into each call with a constant `m`).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gemm_nn_k(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], beta: f64, c: &mut [f64]) {
     debug_assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
     let mut j = 0;
     if m > 0 {
@@ -364,14 +443,14 @@ pub fn gemm_nn(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], b
         }
     }
     for j in j..n {
-        gemv_n(m, k, alpha, a, &b[j * k..j * k + k], beta, &mut c[j * m..j * m + m]);
+        gemv_n_k(m, k, alpha, a, &b[j * k..j * k + k], beta, &mut c[j * m..j * m + m]);
     }
 }
 
 /// `gemv_n` for two vectors `x0`, `x1` at once (`m > 0`), sharing the loads of `A`; each
 /// `y` entry receives the operations `gemv_n` performs, in its order.
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 fn gemv_n2(m: usize, n: usize, alpha: f64, a: &[f64], x0: &[f64], x1: &[f64], beta: f64, y0: &mut [f64], y1: &mut [f64]) {
     let (y0, y1) = (&mut y0[..m], &mut y1[..m]);
     for y in [&mut *y0, &mut *y1] {
@@ -482,6 +561,24 @@ pub fn gemm_tn(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], b
 
 /// `C += A^T diag(w) A`, `A` is `k x n`, `C` is `n x n` (both triangles are written).
 pub fn syrk_tn_diag(n: usize, k: usize, a: &[f64], w: &[f64], c: &mut [f64]) {
+    // small row counts `k` get a compile-time-constant copy (same operations, as in `gemv_n`)
+    match k {
+        4 => syrk_tn_diag_k(n, 4, a, w, c),
+        5 => syrk_tn_diag_k(n, 5, a, w, c),
+        6 => syrk_tn_diag_k(n, 6, a, w, c),
+        7 => syrk_tn_diag_k(n, 7, a, w, c),
+        8 => syrk_tn_diag_k(n, 8, a, w, c),
+        9 => syrk_tn_diag_k(n, 9, a, w, c),
+        10 => syrk_tn_diag_k(n, 10, a, w, c),
+        11 => syrk_tn_diag_k(n, 11, a, w, c),
+        12 => syrk_tn_diag_k(n, 12, a, w, c),
+        _ => syrk_tn_diag_k(n, k, a, w, c),
+    }
+}
+
+/// [`syrk_tn_diag`] (inlined into each call with a constant `k`).
+#[inline(always)]
+fn syrk_tn_diag_k(n: usize, k: usize, a: &[f64], w: &[f64], c: &mut [f64]) {
     debug_assert!(a.len() >= k * n && w.len() >= k && c.len() >= n * n);
     if k == 0 {
         return;
@@ -542,6 +639,20 @@ pub fn symmetrize(n: usize, a: &mut [f64]) {
 /// Returns `Err(j)` with the first column whose pivot is not positive and finite, i.e. the
 /// matrix is not (numerically) positive definite.
 pub fn cholesky(n: usize, a: &mut [f64]) -> Result<(), usize> {
+    // small orders get a compile-time-constant copy (same operations, as in `gemv_n`)
+    match n {
+        4 => cholesky_k(4, a),
+        5 => cholesky_k(5, a),
+        6 => cholesky_k(6, a),
+        7 => cholesky_k(7, a),
+        8 => cholesky_k(8, a),
+        _ => cholesky_k(n, a),
+    }
+}
+
+/// [`cholesky`] (inlined into each call with a constant `n`).
+#[inline(always)]
+fn cholesky_k(n: usize, a: &mut [f64]) -> Result<(), usize> {
     debug_assert!(a.len() >= n * n);
     let a = &mut a[..n * n];
     for j in 0..n {
@@ -614,6 +725,20 @@ pub fn cholesky_psd(n: usize, a: &mut [f64], rel_tol: f64) -> usize {
 
 /// Solves `L x = b` in place (`L` lower triangular `n x n`, `x` holds `b` on entry).
 pub fn trsv_ln(n: usize, l: &[f64], x: &mut [f64]) {
+    // small orders get a compile-time-constant copy (same operations, as in `gemv_n`)
+    match n {
+        4 => trsv_ln_k(4, l, x),
+        5 => trsv_ln_k(5, l, x),
+        6 => trsv_ln_k(6, l, x),
+        7 => trsv_ln_k(7, l, x),
+        8 => trsv_ln_k(8, l, x),
+        _ => trsv_ln_k(n, l, x),
+    }
+}
+
+/// [`trsv_ln`] (inlined into each call with a constant `n`).
+#[inline(always)]
+fn trsv_ln_k(n: usize, l: &[f64], x: &mut [f64]) {
     debug_assert!(l.len() >= n * n && x.len() >= n);
     let x = &mut x[..n];
     for (j, col) in l[..n * n].chunks_exact(n).enumerate() {
@@ -628,6 +753,20 @@ pub fn trsv_ln(n: usize, l: &[f64], x: &mut [f64]) {
 
 /// Solves `L^T x = b` in place (`L` lower triangular `n x n`).
 pub fn trsv_lt(n: usize, l: &[f64], x: &mut [f64]) {
+    // small orders get a compile-time-constant copy (same operations, as in `gemv_n`)
+    match n {
+        4 => trsv_lt_k(4, l, x),
+        5 => trsv_lt_k(5, l, x),
+        6 => trsv_lt_k(6, l, x),
+        7 => trsv_lt_k(7, l, x),
+        8 => trsv_lt_k(8, l, x),
+        _ => trsv_lt_k(n, l, x),
+    }
+}
+
+/// [`trsv_lt`] (inlined into each call with a constant `n`).
+#[inline(always)]
+fn trsv_lt_k(n: usize, l: &[f64], x: &mut [f64]) {
     debug_assert!(l.len() >= n * n && x.len() >= n);
     let x = &mut x[..n];
     for (j, col) in l[..n * n].chunks_exact(n).enumerate().rev() {
@@ -643,8 +782,22 @@ pub fn trsv_lt(n: usize, l: &[f64], x: &mut [f64]) {
 /// Solves `L X = B` in place for `m` right-hand sides (`B` is `n x m`).
 pub fn trsm_lln(n: usize, m: usize, l: &[f64], b: &mut [f64]) {
     debug_assert!(b.len() >= n * m);
+    // small orders get a compile-time-constant copy (same operations, as in `gemv_n`)
+    match n {
+        4 => trsm_lln_k(4, m, l, b),
+        5 => trsm_lln_k(5, m, l, b),
+        6 => trsm_lln_k(6, m, l, b),
+        7 => trsm_lln_k(7, m, l, b),
+        8 => trsm_lln_k(8, m, l, b),
+        _ => trsm_lln_k(n, m, l, b),
+    }
+}
+
+/// [`trsm_lln`] (inlined into each call with a constant `n`).
+#[inline(always)]
+fn trsm_lln_k(n: usize, m: usize, l: &[f64], b: &mut [f64]) {
     for j in 0..m {
-        trsv_ln(n, l, &mut b[j * n..j * n + n]);
+        trsv_ln_k(n, l, &mut b[j * n..j * n + n]);
     }
 }
 
@@ -813,7 +966,7 @@ mod tests {
     fn blocked_kernels_round_like_the_plain_loops() {
         // gemv_n (four columns per pass), gemv_t and syrk_tn (two dot products per pass) must
         // give bit for bit what one column / one dot product at a time gives.
-        for (m, n) in [(7, 11), (15, 11), (4, 7), (3, 1), (5, 4), (1, 3), (7, 6), (12, 5), (12, 8), (4, 2)] {
+        for (m, n) in [(7, 11), (15, 11), (4, 7), (3, 1), (5, 4), (1, 3), (7, 6), (12, 5), (12, 8), (4, 2), (6, 9), (8, 13), (8, 1), (9, 5), (10, 7), (11, 11)] {
             let a: alloc::vec::Vec<f64> = (0..m * n).map(|v| ((v * 37 % 101) as f64) * 0.013 - 0.6).collect();
             let xm: alloc::vec::Vec<f64> = (0..m).map(|v| 0.7 - v as f64 * 0.11).collect();
             let xn: alloc::vec::Vec<f64> = (0..n).map(|v| 0.3 + v as f64 * 0.17).collect();
@@ -859,9 +1012,10 @@ mod tests {
     #[test]
     fn symmetric_products_round_like_one_dot_per_pair() {
         // syrk_tn, syrk_tn_diag, gemm_tn_sym and gemm_tn (register blocks of dot products) must
-        // give bit for bit what one `dot` per output entry gives, for every parity of n and k.
+        // give bit for bit what one `dot` per output entry gives, for every parity of n and k
+        // (4..=8, for syrk_tn_diag 4..=12, are the compile-time-constant copies).
         for n in 1..=12 {
-            for k in [1, 2, 3, 4, 5, 7, 8, 11, 12, 13] {
+            for k in [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13] {
                 let a: alloc::vec::Vec<f64> = (0..k * n).map(|v| ((v * 37 % 101) as f64) * 0.013 - 0.6).collect();
                 let b: alloc::vec::Vec<f64> = (0..k * n).map(|v| ((v * 53 % 89) as f64) * 0.021 - 0.9).collect();
                 let w: alloc::vec::Vec<f64> = (0..k).map(|v| 0.5 + v as f64 * 0.37).collect();
@@ -895,6 +1049,33 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn constant_order_copies_round_like_the_generic_loops() {
+        // cholesky, trsv_ln, trsv_lt and trsm_lln dispatch orders 4..=8 to copies with the
+        // order known at compile time: bit for bit the generic code (order hidden by black_box).
+        for n in 1..=10 {
+            let g = core::hint::black_box(n);
+            let a = spd(n, 7 + n as u64);
+            let (mut l, mut r) = (a.clone(), a.clone());
+            cholesky(n, &mut l).unwrap();
+            cholesky_k(g, &mut r).unwrap();
+            assert_eq!(l.iter().map(|v| v.to_bits()).collect::<alloc::vec::Vec<_>>(), r.iter().map(|v| v.to_bits()).collect::<alloc::vec::Vec<_>>());
+            let b: alloc::vec::Vec<f64> = (0..3 * n).map(|v| ((v * 37 % 101) as f64) * 0.013 - 0.6).collect();
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<alloc::vec::Vec<_>>();
+            let (mut x, mut y) = (b.clone(), b.clone());
+            trsv_ln(n, &l, &mut x);
+            trsv_ln_k(g, &l, &mut y);
+            assert_eq!(bits(&x), bits(&y));
+            trsv_lt(n, &l, &mut x);
+            trsv_lt_k(g, &l, &mut y);
+            assert_eq!(bits(&x), bits(&y));
+            let (mut x, mut y) = (b.clone(), b.clone());
+            trsm_lln(n, 3, &l, &mut x);
+            trsm_lln_k(g, 3, &l, &mut y);
+            assert_eq!(bits(&x), bits(&y));
         }
     }
 
