@@ -5,7 +5,7 @@ initial guess (hanging down at rest, u = 0, zero multipliers), IPOPT with its ex
 default settings except tol = 1e-8. Prints the iteration count and the objective that
 `runtime/tests/solver/sqp_cold_start.rs` compares against. Not part of the build:
 
-    /work/venv/bin/python runtime/tests/cartpole_ipopt.py
+    target/codegen-venv/bin/python runtime/tests/cartpole_ipopt.py   # or any python with casadi 3.7.2 ($MPC_CODEGEN_PYTHON)
 """
 import math
 
