@@ -192,8 +192,6 @@ struct Condensation<'a> {
     inv_tl: &'a mut [f64],
     inv_su: &'a mut [f64],
     inv_sl: &'a mut [f64],
-    /// Scratch of the refinement (nz).
-    tmp: &'a mut [f64],
 }
 
 /// Everything the solver holds for one stage, in named parts.
@@ -322,7 +320,6 @@ impl<'a> StageWork<'a> {
                 inv_tl: a.zeros(m),
                 inv_su: a.zeros(ng),
                 inv_sl: a.zeros(ng),
-                tmp: a.zeros(nz),
             },
             lq: LqStage::new(a, nx, nu, terminal),
             rows: RowCols::new(ng, nz),
@@ -889,8 +886,8 @@ impl<'a> QpSolverIn<'a> {
             let (mu, ml, ub, lb) = (&side.mu[..m], &side.ml[..m], &side.ub[..m], &side.lb[..m]);
             let (su_on, sl_on, l1, l2) = (&side.su_on[..ng], &side.sl_on[..ng], &side.l1[..ng], &side.l2[..ng]);
             // Row values and inequality residuals.
+            // Box rows are `z` itself: only the general rows are formed (no small memcpy).
             let rowv = &mut cond.rowv[..m];
-            rowv[..nz].copy_from_slice(z);
             rows.mul(qp.cd, z, &mut rowv[nz..]);
             let rowv = &*rowv;
             let (r_tu, r_tl) = (&mut res.r_tu[..m], &mut res.r_tl[..m]);
@@ -898,8 +895,8 @@ impl<'a> QpSolverIn<'a> {
             // Box rows have no slack: `x - 0.0` is exactly `x`, so the slack terms are left out;
             // the `+ 0.0` of h^T y stays (it turns a -0 into +0 like the one-loop form did).
             for i in 0..nz {
-                r_tu[i] = mu[i] * (rowv[i] - ub[i] + t_u[i]);
-                r_tl[i] = ml[i] * (lb[i] - rowv[i] + t_l[i]);
+                r_tu[i] = mu[i] * (z[i] - ub[i] + t_u[i]);
+                r_tl[i] = ml[i] * (lb[i] - z[i] + t_l[i]);
                 ineq = ineq.max(la::abs(r_tu[i])).max(la::abs(r_tl[i]));
                 comp += mu[i] * t_u[i] * lam_u[i] + ml[i] * t_l[i] * lam_l[i];
                 ynorm = ynorm.max(lam_u[i]).max(lam_l[i]);
@@ -1176,10 +1173,10 @@ impl<'a> QpSolverIn<'a> {
         for w in self.st.iter_mut() {
             let (ng, nz, m) = (w.ng, w.nz, w.m);
             let (it, res, cond, side, step) = (&w.it, &w.res, &mut w.cond, &w.side, &mut w.step);
+            // Box rows are `dz` itself: only the general rows are formed (no small memcpy).
             let rowv = &mut cond.rowv[..m];
-            rowv[..nz].copy_from_slice(step.z);
             w.rows.mul(w.qp.cd, step.z, &mut rowv[nz..]);
-            let rowv = &*rowv;
+            let (rowv, dz) = (&*rowv, &step.z[..nz]);
             {
                 let (su_on, sl_on, rho_u, rho_l) = (&side.su_on[..ng], &side.sl_on[..ng], &cond.rho_u[..ng], &cond.rho_l[..ng]);
                 let (w_u, w_l, big_q_u, big_q_l) = (&cond.w_u[nz..m], &cond.w_l[nz..m], &cond.big_q_u[..ng], &cond.big_q_l[..ng]);
@@ -1213,7 +1210,7 @@ impl<'a> QpSolverIn<'a> {
             let (dlam_u, dlam_l) = (&mut step.lam_u[..m], &mut step.lam_l[..m]);
             // Box rows (no slack; `+ 0.0` kept so signed zeros are those of the one-loop form).
             for i in 0..nz {
-                let v = rowv[i];
+                let v = dz[i];
                 let dtu = mu[i] * (-r_tu[i] - v + 0.0);
                 let dtl = ml[i] * (-r_tl[i] + v + 0.0);
                 dt_u[i] = dtu;
@@ -1254,21 +1251,21 @@ impl<'a> QpSolverIn<'a> {
                 }
             }
             // e_z = r_z + H dz + [A B]^T dpi_k - [dpi_{k-1}; 0] + rows^T dlam.
-            w.cond.tmp[..nz].copy_from_slice(&w.res.r_z);
-            la::gemv_n(nz, nz, 1.0, hess(&w.qp, w.hreg, w.use_hreg), w.step.z, 1.0, w.cond.tmp);
+            // Accumulated in place in `r_z` (which the defect replaces anyway): no copies.
+            la::gemv_n(nz, nz, 1.0, hess(&w.qp, w.hreg, w.use_hreg), w.step.z, 1.0, w.res.r_z);
             for i in w.nx..nz {
-                w.cond.tmp[i] += w.lq.u_shift * w.step.z[i];
+                w.res.r_z[i] += w.lq.u_shift * w.step.z[i];
             }
             for i in 0..nz {
-                w.cond.tmp[i] += w.cond.q_row[i];
+                w.res.r_z[i] += w.cond.q_row[i];
             }
-            w.rows.mul_t_add(w.qp.cd, &w.cond.q_row[nz..], w.cond.tmp);
+            w.rows.mul_t_add(w.qp.cd, &w.cond.q_row[nz..], w.res.r_z);
             if k < n {
-                la::gemv_t(nx, nz, 1.0, &w.qp.ab, &w.step.pi, 1.0, &mut w.cond.tmp);
+                la::gemv_t(nx, nz, 1.0, &w.qp.ab, &w.step.pi, 1.0, &mut w.res.r_z);
             }
             if k > 0 {
                 for i in 0..nx {
-                    w.cond.tmp[i] -= prev[k - 1].step.pi[i];
+                    w.res.r_z[i] -= prev[k - 1].step.pi[i];
                 }
             }
             {
@@ -1282,12 +1279,11 @@ impl<'a> QpSolverIn<'a> {
             }
             let first = if k == 0 { nx } else { 0 };
             for i in first..nz {
-                defect = defect.max(la::abs(w.cond.tmp[i]));
+                defect = defect.max(la::abs(w.res.r_z[i]));
             }
             for j in 0..ng {
                 defect = defect.max(la::abs(w.res.r_su[j])).max(la::abs(w.res.r_sl[j]));
             }
-            w.res.r_z.copy_from_slice(&w.cond.tmp[..nz]);
             // The other rows of the Newton system hold exactly by construction.
             w.res.r_tl.iter_mut().for_each(|v| *v = 0.0);
             w.res.r_tu.iter_mut().for_each(|v| *v = 0.0);
