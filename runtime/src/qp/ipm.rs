@@ -1337,31 +1337,42 @@ impl<'a> QpSolverIn<'a> {
     }
 
     /// Largest `alpha <= 1` keeping every `t, lam, s, lam_s` above `(1 - frac)` of its value.
-    ///
-    /// Masked sides and unused soft slacks need no test: their step components are `mask * x`
-    /// (`newton_step` multiplies by the 0 mask or by `mask / t`) or exactly 0, i.e. ±0 or NaN,
-    /// and neither passes `dv < 0`; the minimum is therefore that of the masked loops.
     fn step_length(&self, frac: f64) -> f64 {
-        #[inline(always)]
-        fn ratio(mut amax: f64, v: &[f64], dv: &[f64]) -> f64 {
-            for (&x, &dx) in v.iter().zip(dv) {
-                if dx < 0.0 {
-                    amax = amax.min(-x / dx);
+        let mut amax: f64 = 1.0 / frac;
+        let mut test = |v: f64, dv: f64| {
+            if dv < 0.0 {
+                amax = amax.min(-v / dv);
+            }
+        };
+        for w in self.st.iter() {
+            let (m, ng) = (w.m, w.ng);
+            let (it, st, side) = (&w.it, &w.step, &w.side);
+            let (t_u, t_l, lam_u, lam_l) = (&it.t_u[..m], &it.t_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
+            let (dt_u, dt_l, dlam_u, dlam_l) = (&st.t_u[..m], &st.t_l[..m], &st.lam_u[..m], &st.lam_l[..m]);
+            let (mu, ml) = (&side.mu[..m], &side.ml[..m]);
+            for i in 0..m {
+                if mu[i] != 0.0 {
+                    test(t_u[i], dt_u[i]);
+                    test(lam_u[i], dlam_u[i]);
+                }
+                if ml[i] != 0.0 {
+                    test(t_l[i], dt_l[i]);
+                    test(lam_l[i], dlam_l[i]);
                 }
             }
-            amax
-        }
-        let mut amax: f64 = 1.0 / frac;
-        for w in self.st.iter() {
-            let (it, st) = (&w.it, &w.step);
-            amax = ratio(amax, it.t_u, st.t_u);
-            amax = ratio(amax, it.lam_u, st.lam_u);
-            amax = ratio(amax, it.t_l, st.t_l);
-            amax = ratio(amax, it.lam_l, st.lam_l);
-            amax = ratio(amax, it.s_u, st.s_u);
-            amax = ratio(amax, it.lam_su, st.lam_su);
-            amax = ratio(amax, it.s_l, st.s_l);
-            amax = ratio(amax, it.lam_sl, st.lam_sl);
+            let (s_u, s_l, lam_su, lam_sl) = (&it.s_u[..ng], &it.s_l[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
+            let (ds_u, ds_l, dlam_su, dlam_sl) = (&st.s_u[..ng], &st.s_l[..ng], &st.lam_su[..ng], &st.lam_sl[..ng]);
+            let (su_on, sl_on) = (&side.su_on[..ng], &side.sl_on[..ng]);
+            for j in 0..ng {
+                if su_on[j] {
+                    test(s_u[j], ds_u[j]);
+                    test(lam_su[j], dlam_su[j]);
+                }
+                if sl_on[j] {
+                    test(s_l[j], ds_l[j]);
+                    test(lam_sl[j], dlam_sl[j]);
+                }
+            }
         }
         (frac * amax).min(1.0)
     }
