@@ -155,6 +155,17 @@ struct Sides<'a> {
     l2: &'a mut [f64],
     sl_on: &'a mut [bool],
     su_on: &'a mut [bool],
+    /// Indices of the active upper / lower sides (first `n_on_u` / `n_on_l` entries of m)
+    /// and of the soft slacks in use (first `n_on_su` / `n_on_sl` of ng), listed when a
+    /// solve starts: the step-length test visits only these, without a mask test per row.
+    on_u: &'a mut [usize],
+    on_l: &'a mut [usize],
+    on_su: &'a mut [usize],
+    on_sl: &'a mut [usize],
+    n_on_u: usize,
+    n_on_l: usize,
+    n_on_su: usize,
+    n_on_sl: usize,
 }
 
 /// Residuals of the Newton system of one stage.
@@ -290,6 +301,14 @@ impl<'a> StageWork<'a> {
                 l2: a.zeros(ng),
                 sl_on: a.slice(ng, false),
                 su_on: a.slice(ng, false),
+                on_u: a.slice(m, 0usize),
+                on_l: a.slice(m, 0usize),
+                on_su: a.slice(ng, 0usize),
+                on_sl: a.slice(ng, 0usize),
+                n_on_u: 0,
+                n_on_l: 0,
+                n_on_su: 0,
+                n_on_sl: 0,
             },
             it: Vectors::new(a, nz, nxd, m, ng),
             step: Vectors::new(a, nz, nxd, m, ng),
@@ -772,6 +791,20 @@ impl<'a> QpSolverIn<'a> {
                 }
                 ncomp += usize::from(side.sl_on[i]) + usize::from(side.su_on[i]);
             }
+            let list = |on: &mut [usize], flags: &mut dyn Iterator<Item = bool>| {
+                let mut n = 0;
+                for (i, f) in flags.enumerate() {
+                    if f {
+                        on[n] = i;
+                        n += 1;
+                    }
+                }
+                n
+            };
+            side.n_on_u = list(side.on_u, &mut side.mu.iter().map(|v| *v != 0.0));
+            side.n_on_l = list(side.on_l, &mut side.ml.iter().map(|v| *v != 0.0));
+            side.n_on_su = list(side.on_su, &mut side.su_on.iter().copied());
+            side.n_on_sl = list(side.on_sl, &mut side.sl_on.iter().copied());
         }
         self.ncomp = ncomp;
         self.cost_scale = 1.0 + gmax;
@@ -1337,42 +1370,31 @@ impl<'a> QpSolverIn<'a> {
     }
 
     /// Largest `alpha <= 1` keeping every `t, lam, s, lam_s` above `(1 - frac)` of its value.
+    ///
+    /// Only the active sides and the soft slacks in use are visited (index lists of `load`),
+    /// upper sides first: the minimum of the same ratios as the masked row loop.
     fn step_length(&self, frac: f64) -> f64 {
+        #[inline(always)]
+        fn ratio(mut amax: f64, on: &[usize], v: &[f64], dv: &[f64], lam: &[f64], dlam: &[f64]) -> f64 {
+            for &i in on {
+                if let (Some(&x), Some(&dx), Some(&l), Some(&dl)) = (v.get(i), dv.get(i), lam.get(i), dlam.get(i)) {
+                    if dx < 0.0 {
+                        amax = amax.min(-x / dx);
+                    }
+                    if dl < 0.0 {
+                        amax = amax.min(-l / dl);
+                    }
+                }
+            }
+            amax
+        }
         let mut amax: f64 = 1.0 / frac;
-        let mut test = |v: f64, dv: f64| {
-            if dv < 0.0 {
-                amax = amax.min(-v / dv);
-            }
-        };
         for w in self.st.iter() {
-            let (m, ng) = (w.m, w.ng);
-            let (it, st, side) = (&w.it, &w.step, &w.side);
-            let (t_u, t_l, lam_u, lam_l) = (&it.t_u[..m], &it.t_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
-            let (dt_u, dt_l, dlam_u, dlam_l) = (&st.t_u[..m], &st.t_l[..m], &st.lam_u[..m], &st.lam_l[..m]);
-            let (mu, ml) = (&side.mu[..m], &side.ml[..m]);
-            for i in 0..m {
-                if mu[i] != 0.0 {
-                    test(t_u[i], dt_u[i]);
-                    test(lam_u[i], dlam_u[i]);
-                }
-                if ml[i] != 0.0 {
-                    test(t_l[i], dt_l[i]);
-                    test(lam_l[i], dlam_l[i]);
-                }
-            }
-            let (s_u, s_l, lam_su, lam_sl) = (&it.s_u[..ng], &it.s_l[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
-            let (ds_u, ds_l, dlam_su, dlam_sl) = (&st.s_u[..ng], &st.s_l[..ng], &st.lam_su[..ng], &st.lam_sl[..ng]);
-            let (su_on, sl_on) = (&side.su_on[..ng], &side.sl_on[..ng]);
-            for j in 0..ng {
-                if su_on[j] {
-                    test(s_u[j], ds_u[j]);
-                    test(lam_su[j], dlam_su[j]);
-                }
-                if sl_on[j] {
-                    test(s_l[j], ds_l[j]);
-                    test(lam_sl[j], dlam_sl[j]);
-                }
-            }
+            let (it, st, sd) = (&w.it, &w.step, &w.side);
+            amax = ratio(amax, &sd.on_u[..sd.n_on_u], it.t_u, st.t_u, it.lam_u, st.lam_u);
+            amax = ratio(amax, &sd.on_l[..sd.n_on_l], it.t_l, st.t_l, it.lam_l, st.lam_l);
+            amax = ratio(amax, &sd.on_su[..sd.n_on_su], it.s_u, st.s_u, it.lam_su, st.lam_su);
+            amax = ratio(amax, &sd.on_sl[..sd.n_on_sl], it.s_l, st.s_l, it.lam_sl, st.lam_sl);
         }
         (frac * amax).min(1.0)
     }
