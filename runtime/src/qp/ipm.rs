@@ -1170,29 +1170,33 @@ impl<'a> QpSolverIn<'a> {
                 let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[nz..m], &it.lam_l[nz..m], &res.r_tu[nz..m], &res.r_tl[nz..m]);
                 let (c_u, c_l, inv_tu, inv_tl) = (&res.c_u[nz..m], &res.c_l[nz..m], &cond.inv_tu[nz..m], &cond.inv_tl[nz..m]);
                 let (w_u, w_l, q_row) = (&cond.w_u[nz..m], &cond.w_l[nz..m], &mut cond.q_row[nz..m]);
-                let (su_on, sl_on, l2) = (&side.su_on[..ng], &side.sl_on[..ng], &side.l2[..ng]);
+                let l2 = &side.l2[..ng];
                 let (lam_su, lam_sl, inv_su, inv_sl) = (&it.lam_su[..ng], &it.lam_sl[..ng], &cond.inv_su[..ng], &cond.inv_sl[..ng]);
                 let (r_su, r_sl, c_su, c_sl) = (&res.r_su[..ng], &res.r_sl[..ng], &res.c_su[..ng], &res.c_sl[..ng]);
                 let (rho_u, rho_l, big_q_u, big_q_l) = (&mut cond.rho_u[..ng], &mut cond.rho_l[..ng], &cond.big_q_u[..ng], &cond.big_q_l[..ng]);
-                for j in 0..ng {
+                // Only the soft sides in use (index lists of `load`); upper before lower for
+                // each row as in the flagged loop, and rows do not interact.
+                for &j in &side.on_su[..side.n_on_su] {
                     // q~ = q - W rho / Q with rho = rho' + q, written as
                     // (q (l2 + W_s) - W rho') / Q to avoid cancelling two huge terms when W >> W_s.
-                    if su_on[j] {
+                    if let (Some(q), Some(rho)) = (q_row.get_mut(j), rho_u.get_mut(j)) {
                         let qu = (lam_u[j] * r_tu[j] - c_u[j]) * inv_tu[j];
                         let ws = lam_su[j] * inv_su[j];
                         let rho_p = -r_su[j] - c_su[j] * inv_su[j];
-                        rho_u[j] = rho_p + qu;
+                        *rho = rho_p + qu;
                         let qt = (qu * (l2[j] + ws) - w_u[j] * rho_p) / big_q_u[j];
-                        q_row[j] += qt - qu;
+                        *q += qt - qu;
                     }
-                    if sl_on[j] {
+                }
+                for &j in &side.on_sl[..side.n_on_sl] {
+                    if let (Some(q), Some(rho)) = (q_row.get_mut(j), rho_l.get_mut(j)) {
                         let ql = (lam_l[j] * r_tl[j] - c_l[j]) * inv_tl[j];
                         let ws = lam_sl[j] * inv_sl[j];
                         let rho_p = -r_sl[j] - c_sl[j] * inv_sl[j];
-                        rho_l[j] = rho_p + ql;
+                        *rho = rho_p + ql;
                         let qt = (ql * (l2[j] + ws) - w_l[j] * rho_p) / big_q_l[j];
                         // q_row holds q_u - q_l; the lower side enters with a minus sign.
-                        q_row[j] -= qt - ql;
+                        *q -= qt - ql;
                     }
                 }
             }
