@@ -20,14 +20,23 @@ pub fn gemv_n(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y
     // small row counts (state / input dimensions) get a copy with `m` known at compile time:
     // the same operations in the same order, without the loop and bounds overhead
     match m {
+        #[cfg(feature = "fixed-size-kernels")]
         4 => gemv_n_k(4, n, alpha, a, x, beta, y),
+        #[cfg(feature = "fixed-size-kernels")]
         5 => gemv_n_k(5, n, alpha, a, x, beta, y),
+        #[cfg(feature = "fixed-size-kernels")]
         6 => gemv_n_k(6, n, alpha, a, x, beta, y),
+        #[cfg(feature = "fixed-size-kernels")]
         7 => gemv_n_k(7, n, alpha, a, x, beta, y),
+        #[cfg(feature = "fixed-size-kernels")]
         8 => gemv_n_k(8, n, alpha, a, x, beta, y),
+        #[cfg(feature = "fixed-size-kernels")]
         9 => gemv_n_k(9, n, alpha, a, x, beta, y),
+        #[cfg(feature = "fixed-size-kernels")]
         10 => gemv_n_k(10, n, alpha, a, x, beta, y),
+        #[cfg(feature = "fixed-size-kernels")]
         11 => gemv_n_k(11, n, alpha, a, x, beta, y),
+        #[cfg(feature = "fixed-size-kernels")]
         12 => gemv_n_k(12, n, alpha, a, x, beta, y),
         _ => gemv_n_k(m, n, alpha, a, x, beta, y),
     }
@@ -254,14 +263,23 @@ impl F2 {
 pub fn gemv_t(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
     // small dot lengths `m` get a compile-time-constant copy (same operations, as in `gemv_n`)
     match m {
+        #[cfg(feature = "fixed-size-kernels")]
         4 => gemv_t_k(4, n, alpha, a, x, beta, y),
+        #[cfg(feature = "fixed-size-kernels")]
         5 => gemv_t_k(5, n, alpha, a, x, beta, y),
+        #[cfg(feature = "fixed-size-kernels")]
         6 => gemv_t_k(6, n, alpha, a, x, beta, y),
+        #[cfg(feature = "fixed-size-kernels")]
         7 => gemv_t_k(7, n, alpha, a, x, beta, y),
+        #[cfg(feature = "fixed-size-kernels")]
         8 => gemv_t_k(8, n, alpha, a, x, beta, y),
+        #[cfg(feature = "fixed-size-kernels")]
         9 => gemv_t_k(9, n, alpha, a, x, beta, y),
+        #[cfg(feature = "fixed-size-kernels")]
         10 => gemv_t_k(10, n, alpha, a, x, beta, y),
+        #[cfg(feature = "fixed-size-kernels")]
         11 => gemv_t_k(11, n, alpha, a, x, beta, y),
+        #[cfg(feature = "fixed-size-kernels")]
         12 => gemv_t_k(12, n, alpha, a, x, beta, y),
         _ => gemv_t_k(m, n, alpha, a, x, beta, y),
     }
@@ -314,10 +332,15 @@ pub fn gemm_tn_sym(n: usize, k: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
     // the same operations in the same order, without the loop and bounds overhead.
     match k {
         0 => {}
+        #[cfg(feature = "fixed-size-kernels")]
         4 => gemm_tn_sym_k(n, 4, a, b, c),
+        #[cfg(feature = "fixed-size-kernels")]
         5 => gemm_tn_sym_k(n, 5, a, b, c),
+        #[cfg(feature = "fixed-size-kernels")]
         6 => gemm_tn_sym_k(n, 6, a, b, c),
+        #[cfg(feature = "fixed-size-kernels")]
         7 => gemm_tn_sym_k(n, 7, a, b, c),
+        #[cfg(feature = "fixed-size-kernels")]
         8 => gemm_tn_sym_k(n, 8, a, b, c),
         _ => gemm_tn_sym_k(n, k, a, b, c),
     }
@@ -344,10 +367,15 @@ pub fn syrk_tn(n: usize, k: usize, alpha: f64, a: &[f64], c: &mut [f64]) {
     // as in `gemm_tn_sym`: small `k` with a compile-time constant, same operations
     match k {
         0 => {}
+        #[cfg(feature = "fixed-size-kernels")]
         4 => syrk_tn_k(n, 4, alpha, a, c),
+        #[cfg(feature = "fixed-size-kernels")]
         5 => syrk_tn_k(n, 5, alpha, a, c),
+        #[cfg(feature = "fixed-size-kernels")]
         6 => syrk_tn_k(n, 6, alpha, a, c),
+        #[cfg(feature = "fixed-size-kernels")]
         7 => syrk_tn_k(n, 7, alpha, a, c),
+        #[cfg(feature = "fixed-size-kernels")]
         8 => syrk_tn_k(n, 8, alpha, a, c),
         _ => syrk_tn_k(n, k, alpha, a, c),
     }
@@ -419,10 +447,15 @@ fn sym_last(n: usize, k: usize, a: &[f64], y: &[f64], c: &mut [f64], f: impl Fn(
 pub fn gemm_nn(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], beta: f64, c: &mut [f64]) {
     // small row counts get a compile-time-constant copy (same operations, as in `gemv_n`)
     match m {
+        #[cfg(feature = "fixed-size-kernels")]
         4 => gemm_nn_k(4, n, k, alpha, a, b, beta, c),
+        #[cfg(feature = "fixed-size-kernels")]
         5 => gemm_nn_k(5, n, k, alpha, a, b, beta, c),
+        #[cfg(feature = "fixed-size-kernels")]
         6 => gemm_nn_k(6, n, k, alpha, a, b, beta, c),
+        #[cfg(feature = "fixed-size-kernels")]
         7 => gemm_nn_k(7, n, k, alpha, a, b, beta, c),
+        #[cfg(feature = "fixed-size-kernels")]
         8 => gemm_nn_k(8, n, k, alpha, a, b, beta, c),
         _ => gemm_nn_k(m, n, k, alpha, a, b, beta, c),
     }
@@ -563,14 +596,23 @@ pub fn gemm_tn(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], b
 pub fn syrk_tn_diag(n: usize, k: usize, a: &[f64], w: &[f64], c: &mut [f64]) {
     // small row counts `k` get a compile-time-constant copy (same operations, as in `gemv_n`)
     match k {
+        #[cfg(feature = "fixed-size-kernels")]
         4 => syrk_tn_diag_k(n, 4, a, w, c),
+        #[cfg(feature = "fixed-size-kernels")]
         5 => syrk_tn_diag_k(n, 5, a, w, c),
+        #[cfg(feature = "fixed-size-kernels")]
         6 => syrk_tn_diag_k(n, 6, a, w, c),
+        #[cfg(feature = "fixed-size-kernels")]
         7 => syrk_tn_diag_k(n, 7, a, w, c),
+        #[cfg(feature = "fixed-size-kernels")]
         8 => syrk_tn_diag_k(n, 8, a, w, c),
+        #[cfg(feature = "fixed-size-kernels")]
         9 => syrk_tn_diag_k(n, 9, a, w, c),
+        #[cfg(feature = "fixed-size-kernels")]
         10 => syrk_tn_diag_k(n, 10, a, w, c),
+        #[cfg(feature = "fixed-size-kernels")]
         11 => syrk_tn_diag_k(n, 11, a, w, c),
+        #[cfg(feature = "fixed-size-kernels")]
         12 => syrk_tn_diag_k(n, 12, a, w, c),
         _ => syrk_tn_diag_k(n, k, a, w, c),
     }
@@ -641,10 +683,15 @@ pub fn symmetrize(n: usize, a: &mut [f64]) {
 pub fn cholesky(n: usize, a: &mut [f64]) -> Result<(), usize> {
     // small orders get a compile-time-constant copy (same operations, as in `gemv_n`)
     match n {
+        #[cfg(feature = "fixed-size-kernels")]
         4 => cholesky_k(4, a),
+        #[cfg(feature = "fixed-size-kernels")]
         5 => cholesky_k(5, a),
+        #[cfg(feature = "fixed-size-kernels")]
         6 => cholesky_k(6, a),
+        #[cfg(feature = "fixed-size-kernels")]
         7 => cholesky_k(7, a),
+        #[cfg(feature = "fixed-size-kernels")]
         8 => cholesky_k(8, a),
         _ => cholesky_k(n, a),
     }
@@ -727,10 +774,15 @@ pub fn cholesky_psd(n: usize, a: &mut [f64], rel_tol: f64) -> usize {
 pub fn trsv_ln(n: usize, l: &[f64], x: &mut [f64]) {
     // small orders get a compile-time-constant copy (same operations, as in `gemv_n`)
     match n {
+        #[cfg(feature = "fixed-size-kernels")]
         4 => trsv_ln_k(4, l, x),
+        #[cfg(feature = "fixed-size-kernels")]
         5 => trsv_ln_k(5, l, x),
+        #[cfg(feature = "fixed-size-kernels")]
         6 => trsv_ln_k(6, l, x),
+        #[cfg(feature = "fixed-size-kernels")]
         7 => trsv_ln_k(7, l, x),
+        #[cfg(feature = "fixed-size-kernels")]
         8 => trsv_ln_k(8, l, x),
         _ => trsv_ln_k(n, l, x),
     }
@@ -755,10 +807,15 @@ fn trsv_ln_k(n: usize, l: &[f64], x: &mut [f64]) {
 pub fn trsv_lt(n: usize, l: &[f64], x: &mut [f64]) {
     // small orders get a compile-time-constant copy (same operations, as in `gemv_n`)
     match n {
+        #[cfg(feature = "fixed-size-kernels")]
         4 => trsv_lt_k(4, l, x),
+        #[cfg(feature = "fixed-size-kernels")]
         5 => trsv_lt_k(5, l, x),
+        #[cfg(feature = "fixed-size-kernels")]
         6 => trsv_lt_k(6, l, x),
+        #[cfg(feature = "fixed-size-kernels")]
         7 => trsv_lt_k(7, l, x),
+        #[cfg(feature = "fixed-size-kernels")]
         8 => trsv_lt_k(8, l, x),
         _ => trsv_lt_k(n, l, x),
     }
@@ -784,10 +841,15 @@ pub fn trsm_lln(n: usize, m: usize, l: &[f64], b: &mut [f64]) {
     debug_assert!(b.len() >= n * m);
     // small orders get a compile-time-constant copy (same operations, as in `gemv_n`)
     match n {
+        #[cfg(feature = "fixed-size-kernels")]
         4 => trsm_lln_k(4, m, l, b),
+        #[cfg(feature = "fixed-size-kernels")]
         5 => trsm_lln_k(5, m, l, b),
+        #[cfg(feature = "fixed-size-kernels")]
         6 => trsm_lln_k(6, m, l, b),
+        #[cfg(feature = "fixed-size-kernels")]
         7 => trsm_lln_k(7, m, l, b),
+        #[cfg(feature = "fixed-size-kernels")]
         8 => trsm_lln_k(8, m, l, b),
         _ => trsm_lln_k(n, m, l, b),
     }
