@@ -155,6 +155,17 @@ struct Sides<'a> {
     l2: &'a mut [f64],
     sl_on: &'a mut [bool],
     su_on: &'a mut [bool],
+    /// Indices of the active upper / lower sides (first `n_on_u` / `n_on_l` entries of m)
+    /// and of the soft slacks in use (first `n_on_su` / `n_on_sl` of ng), listed when a
+    /// solve starts: the step-length test visits only these, without a mask test per row.
+    on_u: &'a mut [usize],
+    on_l: &'a mut [usize],
+    on_su: &'a mut [usize],
+    on_sl: &'a mut [usize],
+    n_on_u: usize,
+    n_on_l: usize,
+    n_on_su: usize,
+    n_on_sl: usize,
 }
 
 /// Residuals of the Newton system of one stage.
@@ -192,8 +203,6 @@ struct Condensation<'a> {
     inv_tl: &'a mut [f64],
     inv_su: &'a mut [f64],
     inv_sl: &'a mut [f64],
-    /// Scratch of the refinement (nz).
-    tmp: &'a mut [f64],
 }
 
 /// Everything the solver holds for one stage, in named parts.
@@ -292,6 +301,14 @@ impl<'a> StageWork<'a> {
                 l2: a.zeros(ng),
                 sl_on: a.slice(ng, false),
                 su_on: a.slice(ng, false),
+                on_u: a.slice(m, 0usize),
+                on_l: a.slice(m, 0usize),
+                on_su: a.slice(ng, 0usize),
+                on_sl: a.slice(ng, 0usize),
+                n_on_u: 0,
+                n_on_l: 0,
+                n_on_su: 0,
+                n_on_sl: 0,
             },
             it: Vectors::new(a, nz, nxd, m, ng),
             step: Vectors::new(a, nz, nxd, m, ng),
@@ -322,7 +339,6 @@ impl<'a> StageWork<'a> {
                 inv_tl: a.zeros(m),
                 inv_su: a.zeros(ng),
                 inv_sl: a.zeros(ng),
-                tmp: a.zeros(nz),
             },
             lq: LqStage::new(a, nx, nu, terminal),
             rows: RowCols::new(ng, nz),
@@ -775,6 +791,20 @@ impl<'a> QpSolverIn<'a> {
                 }
                 ncomp += usize::from(side.sl_on[i]) + usize::from(side.su_on[i]);
             }
+            let list = |on: &mut [usize], flags: &mut dyn Iterator<Item = bool>| {
+                let mut n = 0;
+                for (i, f) in flags.enumerate() {
+                    if f {
+                        on[n] = i;
+                        n += 1;
+                    }
+                }
+                n
+            };
+            side.n_on_u = list(side.on_u, &mut side.mu.iter().map(|v| *v != 0.0));
+            side.n_on_l = list(side.on_l, &mut side.ml.iter().map(|v| *v != 0.0));
+            side.n_on_su = list(side.on_su, &mut side.su_on.iter().copied());
+            side.n_on_sl = list(side.on_sl, &mut side.sl_on.iter().copied());
         }
         self.ncomp = ncomp;
         self.cost_scale = 1.0 + gmax;
@@ -889,8 +919,8 @@ impl<'a> QpSolverIn<'a> {
             let (mu, ml, ub, lb) = (&side.mu[..m], &side.ml[..m], &side.ub[..m], &side.lb[..m]);
             let (su_on, sl_on, l1, l2) = (&side.su_on[..ng], &side.sl_on[..ng], &side.l1[..ng], &side.l2[..ng]);
             // Row values and inequality residuals.
+            // Box rows are `z` itself: only the general rows are formed (no small memcpy).
             let rowv = &mut cond.rowv[..m];
-            rowv[..nz].copy_from_slice(z);
             rows.mul(qp.cd, z, &mut rowv[nz..]);
             let rowv = &*rowv;
             let (r_tu, r_tl) = (&mut res.r_tu[..m], &mut res.r_tl[..m]);
@@ -898,8 +928,8 @@ impl<'a> QpSolverIn<'a> {
             // Box rows have no slack: `x - 0.0` is exactly `x`, so the slack terms are left out;
             // the `+ 0.0` of h^T y stays (it turns a -0 into +0 like the one-loop form did).
             for i in 0..nz {
-                r_tu[i] = mu[i] * (rowv[i] - ub[i] + t_u[i]);
-                r_tl[i] = ml[i] * (lb[i] - rowv[i] + t_l[i]);
+                r_tu[i] = mu[i] * (z[i] - ub[i] + t_u[i]);
+                r_tl[i] = ml[i] * (lb[i] - z[i] + t_l[i]);
                 ineq = ineq.max(la::abs(r_tu[i])).max(la::abs(r_tl[i]));
                 comp += mu[i] * t_u[i] * lam_u[i] + ml[i] * t_l[i] * lam_l[i];
                 ynorm = ynorm.max(lam_u[i]).max(lam_l[i]);
@@ -1140,29 +1170,33 @@ impl<'a> QpSolverIn<'a> {
                 let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[nz..m], &it.lam_l[nz..m], &res.r_tu[nz..m], &res.r_tl[nz..m]);
                 let (c_u, c_l, inv_tu, inv_tl) = (&res.c_u[nz..m], &res.c_l[nz..m], &cond.inv_tu[nz..m], &cond.inv_tl[nz..m]);
                 let (w_u, w_l, q_row) = (&cond.w_u[nz..m], &cond.w_l[nz..m], &mut cond.q_row[nz..m]);
-                let (su_on, sl_on, l2) = (&side.su_on[..ng], &side.sl_on[..ng], &side.l2[..ng]);
+                let l2 = &side.l2[..ng];
                 let (lam_su, lam_sl, inv_su, inv_sl) = (&it.lam_su[..ng], &it.lam_sl[..ng], &cond.inv_su[..ng], &cond.inv_sl[..ng]);
                 let (r_su, r_sl, c_su, c_sl) = (&res.r_su[..ng], &res.r_sl[..ng], &res.c_su[..ng], &res.c_sl[..ng]);
                 let (rho_u, rho_l, big_q_u, big_q_l) = (&mut cond.rho_u[..ng], &mut cond.rho_l[..ng], &cond.big_q_u[..ng], &cond.big_q_l[..ng]);
-                for j in 0..ng {
+                // Only the soft sides in use (index lists of `load`); upper before lower for
+                // each row as in the flagged loop, and rows do not interact.
+                for &j in &side.on_su[..side.n_on_su] {
                     // q~ = q - W rho / Q with rho = rho' + q, written as
                     // (q (l2 + W_s) - W rho') / Q to avoid cancelling two huge terms when W >> W_s.
-                    if su_on[j] {
+                    if let (Some(q), Some(rho)) = (q_row.get_mut(j), rho_u.get_mut(j)) {
                         let qu = (lam_u[j] * r_tu[j] - c_u[j]) * inv_tu[j];
                         let ws = lam_su[j] * inv_su[j];
                         let rho_p = -r_su[j] - c_su[j] * inv_su[j];
-                        rho_u[j] = rho_p + qu;
+                        *rho = rho_p + qu;
                         let qt = (qu * (l2[j] + ws) - w_u[j] * rho_p) / big_q_u[j];
-                        q_row[j] += qt - qu;
+                        *q += qt - qu;
                     }
-                    if sl_on[j] {
+                }
+                for &j in &side.on_sl[..side.n_on_sl] {
+                    if let (Some(q), Some(rho)) = (q_row.get_mut(j), rho_l.get_mut(j)) {
                         let ql = (lam_l[j] * r_tl[j] - c_l[j]) * inv_tl[j];
                         let ws = lam_sl[j] * inv_sl[j];
                         let rho_p = -r_sl[j] - c_sl[j] * inv_sl[j];
-                        rho_l[j] = rho_p + ql;
+                        *rho = rho_p + ql;
                         let qt = (ql * (l2[j] + ws) - w_l[j] * rho_p) / big_q_l[j];
                         // q_row holds q_u - q_l; the lower side enters with a minus sign.
-                        q_row[j] -= qt - ql;
+                        *q -= qt - ql;
                     }
                 }
             }
@@ -1176,10 +1210,10 @@ impl<'a> QpSolverIn<'a> {
         for w in self.st.iter_mut() {
             let (ng, nz, m) = (w.ng, w.nz, w.m);
             let (it, res, cond, side, step) = (&w.it, &w.res, &mut w.cond, &w.side, &mut w.step);
+            // Box rows are `dz` itself: only the general rows are formed (no small memcpy).
             let rowv = &mut cond.rowv[..m];
-            rowv[..nz].copy_from_slice(step.z);
             w.rows.mul(w.qp.cd, step.z, &mut rowv[nz..]);
-            let rowv = &*rowv;
+            let (rowv, dz) = (&*rowv, &step.z[..nz]);
             {
                 let (su_on, sl_on, rho_u, rho_l) = (&side.su_on[..ng], &side.sl_on[..ng], &cond.rho_u[..ng], &cond.rho_l[..ng]);
                 let (w_u, w_l, big_q_u, big_q_l) = (&cond.w_u[nz..m], &cond.w_l[nz..m], &cond.big_q_u[..ng], &cond.big_q_l[..ng]);
@@ -1213,7 +1247,7 @@ impl<'a> QpSolverIn<'a> {
             let (dlam_u, dlam_l) = (&mut step.lam_u[..m], &mut step.lam_l[..m]);
             // Box rows (no slack; `+ 0.0` kept so signed zeros are those of the one-loop form).
             for i in 0..nz {
-                let v = rowv[i];
+                let v = dz[i];
                 let dtu = mu[i] * (-r_tu[i] - v + 0.0);
                 let dtl = ml[i] * (-r_tl[i] + v + 0.0);
                 dt_u[i] = dtu;
@@ -1254,21 +1288,21 @@ impl<'a> QpSolverIn<'a> {
                 }
             }
             // e_z = r_z + H dz + [A B]^T dpi_k - [dpi_{k-1}; 0] + rows^T dlam.
-            w.cond.tmp[..nz].copy_from_slice(&w.res.r_z);
-            la::gemv_n(nz, nz, 1.0, hess(&w.qp, w.hreg, w.use_hreg), w.step.z, 1.0, w.cond.tmp);
+            // Accumulated in place in `r_z` (which the defect replaces anyway): no copies.
+            la::gemv_n(nz, nz, 1.0, hess(&w.qp, w.hreg, w.use_hreg), w.step.z, 1.0, w.res.r_z);
             for i in w.nx..nz {
-                w.cond.tmp[i] += w.lq.u_shift * w.step.z[i];
+                w.res.r_z[i] += w.lq.u_shift * w.step.z[i];
             }
             for i in 0..nz {
-                w.cond.tmp[i] += w.cond.q_row[i];
+                w.res.r_z[i] += w.cond.q_row[i];
             }
-            w.rows.mul_t_add(w.qp.cd, &w.cond.q_row[nz..], w.cond.tmp);
+            w.rows.mul_t_add(w.qp.cd, &w.cond.q_row[nz..], w.res.r_z);
             if k < n {
-                la::gemv_t(nx, nz, 1.0, &w.qp.ab, &w.step.pi, 1.0, &mut w.cond.tmp);
+                la::gemv_t(nx, nz, 1.0, &w.qp.ab, &w.step.pi, 1.0, &mut w.res.r_z);
             }
             if k > 0 {
                 for i in 0..nx {
-                    w.cond.tmp[i] -= prev[k - 1].step.pi[i];
+                    w.res.r_z[i] -= prev[k - 1].step.pi[i];
                 }
             }
             {
@@ -1282,12 +1316,11 @@ impl<'a> QpSolverIn<'a> {
             }
             let first = if k == 0 { nx } else { 0 };
             for i in first..nz {
-                defect = defect.max(la::abs(w.cond.tmp[i]));
+                defect = defect.max(la::abs(w.res.r_z[i]));
             }
             for j in 0..ng {
                 defect = defect.max(la::abs(w.res.r_su[j])).max(la::abs(w.res.r_sl[j]));
             }
-            w.res.r_z.copy_from_slice(&w.cond.tmp[..nz]);
             // The other rows of the Newton system hold exactly by construction.
             w.res.r_tl.iter_mut().for_each(|v| *v = 0.0);
             w.res.r_tu.iter_mut().for_each(|v| *v = 0.0);
@@ -1341,42 +1374,31 @@ impl<'a> QpSolverIn<'a> {
     }
 
     /// Largest `alpha <= 1` keeping every `t, lam, s, lam_s` above `(1 - frac)` of its value.
+    ///
+    /// Only the active sides and the soft slacks in use are visited (index lists of `load`),
+    /// upper sides first: the minimum of the same ratios as the masked row loop.
     fn step_length(&self, frac: f64) -> f64 {
+        #[inline(always)]
+        fn ratio(mut amax: f64, on: &[usize], v: &[f64], dv: &[f64], lam: &[f64], dlam: &[f64]) -> f64 {
+            for &i in on {
+                if let (Some(&x), Some(&dx), Some(&l), Some(&dl)) = (v.get(i), dv.get(i), lam.get(i), dlam.get(i)) {
+                    if dx < 0.0 {
+                        amax = amax.min(-x / dx);
+                    }
+                    if dl < 0.0 {
+                        amax = amax.min(-l / dl);
+                    }
+                }
+            }
+            amax
+        }
         let mut amax: f64 = 1.0 / frac;
-        let mut test = |v: f64, dv: f64| {
-            if dv < 0.0 {
-                amax = amax.min(-v / dv);
-            }
-        };
         for w in self.st.iter() {
-            let (m, ng) = (w.m, w.ng);
-            let (it, st, side) = (&w.it, &w.step, &w.side);
-            let (t_u, t_l, lam_u, lam_l) = (&it.t_u[..m], &it.t_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
-            let (dt_u, dt_l, dlam_u, dlam_l) = (&st.t_u[..m], &st.t_l[..m], &st.lam_u[..m], &st.lam_l[..m]);
-            let (mu, ml) = (&side.mu[..m], &side.ml[..m]);
-            for i in 0..m {
-                if mu[i] != 0.0 {
-                    test(t_u[i], dt_u[i]);
-                    test(lam_u[i], dlam_u[i]);
-                }
-                if ml[i] != 0.0 {
-                    test(t_l[i], dt_l[i]);
-                    test(lam_l[i], dlam_l[i]);
-                }
-            }
-            let (s_u, s_l, lam_su, lam_sl) = (&it.s_u[..ng], &it.s_l[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
-            let (ds_u, ds_l, dlam_su, dlam_sl) = (&st.s_u[..ng], &st.s_l[..ng], &st.lam_su[..ng], &st.lam_sl[..ng]);
-            let (su_on, sl_on) = (&side.su_on[..ng], &side.sl_on[..ng]);
-            for j in 0..ng {
-                if su_on[j] {
-                    test(s_u[j], ds_u[j]);
-                    test(lam_su[j], dlam_su[j]);
-                }
-                if sl_on[j] {
-                    test(s_l[j], ds_l[j]);
-                    test(lam_sl[j], dlam_sl[j]);
-                }
-            }
+            let (it, st, sd) = (&w.it, &w.step, &w.side);
+            amax = ratio(amax, &sd.on_u[..sd.n_on_u], it.t_u, st.t_u, it.lam_u, st.lam_u);
+            amax = ratio(amax, &sd.on_l[..sd.n_on_l], it.t_l, st.t_l, it.lam_l, st.lam_l);
+            amax = ratio(amax, &sd.on_su[..sd.n_on_su], it.s_u, st.s_u, it.lam_su, st.lam_su);
+            amax = ratio(amax, &sd.on_sl[..sd.n_on_sl], it.s_l, st.s_l, it.lam_sl, st.lam_sl);
         }
         (frac * amax).min(1.0)
     }
