@@ -67,23 +67,25 @@ const PSI: usize = ra_mpcc::state::PSI;
 /// Lateral spread factor h of RA-MPCC's J_HO Gaussian (sigma_y = h (b_o + r_disc)): 1.5.
 ///
 /// The tuning procedure (`ra-mpcc tune`, `sim/src/tuning.rs`) on the tuning suite
-/// `scenarios/tuning/` (16 encounters, 2 runs each; never a test suite) does not distinguish
-/// any h from 0.5 to 4.8 for RA-MPCC: every value gives 0 collisions, 0 goals missed and 2
-/// right-handed violations (its lane decisions, not h, decide the passing side), so 1.5 is an
-/// optimum of the tuning objective (`tests/sim/scenario_tuning.rs` fails when a default is
-/// not). The procedure's tie rule would take the paper's 4.8; it is not adopted because the
-/// planner's seamanship requirement tests (`tests/planner/seamanship.rs`, open-water scenes
-/// that are no Table I suite) fail with it: at 4.8 the open-water overtake keeps 0.79 m of the
-/// 1.02 m comfort distance (0.85 required), at 3 the open-water head-on turns 1.3 deg to port;
-/// the seamanship weights were set with h = 1.5. (1.5 was first chosen on the paper's test
-/// scenarios; the tuning suite now backs it as tied-optimal, the seamanship tests break the tie.)
+/// `scenarios/tuning/` (16 encounters, 2 runs each; never a test suite), with the seamanship
+/// criterion (the comfort-distance shortfall at the closest points of approach) after the
+/// right-handed violations, chooses h = 1.25 for RA-MPCC (0 collisions, 0 goals missed, 0
+/// right-handed violations as at h = 1, and 2.66 m of comfort shortfall against 3.91 m at 1;
+/// 1.5 has 2 right-handed violations and 3.15 m). It is not adopted: with 1.25 the planner's
+/// seamanship requirement test `overtaking_in_open_water_keeps_the_comfort_distance_on_the_port_side`
+/// (`tests/planner/seamanship.rs`, an open-water scene the tuning suite lacks) fails, the
+/// overtake keeping 0.66 m of its 1.02 m comfort distance (0.85 of it required); with 1.5 every
+/// seamanship test passes (also with 3; at 4.8 the same overtake keeps 0.79 m). The seamanship
+/// weights were set with h = 1.5; the tuning suite needs an open-water overtake before its
+/// choice can be adopted (scenarios/README.md, "tuning/ and the tuning procedure").
 pub const RA_MPCC_SPREAD_H: f64 = 1.5;
 
-/// Lateral spread factor h of LMPCC's J_HO Gaussian: 2, the tuning procedure's choice for
+/// Lateral spread factor h of LMPCC's J_HO Gaussian: 1, the tuning procedure's choice for
 /// LMPCC on the same tuning suite, tuned on LMPCC's own runs (14 right-handed violations for
-/// h = 0.5-1.25 and 2, 15 for 1.5 and 3, 16 for the paper's 4.8; the tie rule takes the tied
-/// value closest to the paper's; LMPCC has no seamanship terms). See [`RA_MPCC_SPREAD_H`].
-pub const LMPCC_SPREAD_H: f64 = 2.0;
+/// h = 0.5-1.25 and 2, 15 for 1.5, 3 and 4.8; among those with 14 the smallest comfort
+/// shortfall, 27.5 m over the 32 runs against 29.2 m at 0.75 and 1.25 and 34.5 m at the
+/// former 2; LMPCC has no seamanship terms). See [`RA_MPCC_SPREAD_H`].
+pub const LMPCC_SPREAD_H: f64 = 1.0;
 
 /// The default h of `method` ([`RA_MPCC_SPREAD_H`], [`LMPCC_SPREAD_H`]).
 pub const fn planner_spread_h(method: Method) -> f64 {
