@@ -254,10 +254,16 @@ impl LaneDecision {
     }
 }
 
-/// The lane request for one vessel under `decision` (module docs), or None. The planner keeps
-/// a decision per vessel until its request has ramped out, so the offset is held through the
-/// pass even when the vessel leaves the head-on cone alongside; `t_meet` is then negative.
-pub fn lane_request(settings: &Seamanship, input: &LaneInput, o: &ObservedVessel, decision: LaneDecision, comfort: f64) -> Option<LaneRequest> {
+/// A vessel in the ego path's frame at its projection onto the path: arc length `s_o`, lateral
+/// offset `lat` (to port positive) and its velocity along (`v_s`) and across (`v_n`) the path.
+struct PathFrame {
+    s_o: f64,
+    lat: f64,
+    v_s: f64,
+    v_n: f64,
+}
+
+fn path_frame(input: &LaneInput, o: &ObservedVessel) -> PathFrame {
     let window = input.path.length() + 1.0;
     let s_o = input.path.project([o.x, o.y], input.theta, window);
     let p = input.path.position(s_o);
@@ -266,6 +272,14 @@ pub fn lane_request(settings: &Seamanship, input: &LaneInput, o: &ObservedVessel
     let lat = n[0] * (o.x - p[0]) + n[1] * (o.y - p[1]);
     let v_s = t[0] * o.vx + t[1] * o.vy;
     let v_n = n[0] * o.vx + n[1] * o.vy;
+    PathFrame { s_o, lat, v_s, v_n }
+}
+
+/// The lane request for one vessel under `decision` (module docs), or None. The planner keeps
+/// a decision per vessel until its request has ramped out, so the offset is held through the
+/// pass even when the vessel leaves the head-on cone alongside; `t_meet` is then negative.
+pub fn lane_request(settings: &Seamanship, input: &LaneInput, o: &ObservedVessel, decision: LaneDecision, comfort: f64) -> Option<LaneRequest> {
+    let PathFrame { s_o, lat, v_s, v_n } = path_frame(input, o);
     let (a, b) = o.ellipse_axes();
     let u = input.speed.max(0.1);
     let half_width = b + vessel::R_DISC + comfort;
@@ -346,14 +360,7 @@ pub struct GiveWaySpeed {
 /// and waited 35 s, turning on the spot (every run a stuck run: less than 1 m of progress in
 /// 20 s); a skipper slows down early instead.
 pub fn give_way_speed(input: &LaneInput, o: &ObservedVessel, comfort: f64) -> Option<GiveWaySpeed> {
-    let window = input.path.length() + 1.0;
-    let s_o = input.path.project([o.x, o.y], input.theta, window);
-    let p = input.path.position(s_o);
-    let t = input.path.tangent(s_o);
-    let n = [-t[1], t[0]];
-    let lat = n[0] * (o.x - p[0]) + n[1] * (o.y - p[1]);
-    let v_s = t[0] * o.vx + t[1] * o.vy;
-    let v_n = n[0] * o.vx + n[1] * o.vy;
+    let PathFrame { s_o, lat, v_s, v_n } = path_frame(input, o);
     if v_n.abs() < 0.05 {
         return None;
     }
