@@ -196,7 +196,7 @@ fn cold_start_preset_is_the_filter_with_corrections() {
 /// `cargo test --release -p mpc-runtime --test solver cold_start_report -- --nocapture --ignored`:
 /// the table of the README (iterations, QP iterations, objective before / after).
 #[test]
-#[ignore]
+#[ignore = "measurement: prints the cold-start table of the README (the asserted cold-start tests are the others in this file)"]
 fn cold_start_report() {
     use common::unicycle::{self as uni, Unicycle};
     for g in [Globalization::MeritLineSearch, Globalization::Filter] {
