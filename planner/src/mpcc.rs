@@ -64,27 +64,26 @@ const NU: usize = ra_mpcc::NU;
 const THETA: usize = ra_mpcc::state::THETA;
 const PSI: usize = ra_mpcc::state::PSI;
 
-/// Lateral spread factor h of RA-MPCC's J_HO Gaussian (sigma_y = h (b_o + r_disc)): 1.5.
+/// Lateral spread factor h of RA-MPCC's J_HO Gaussian (sigma_y = h (b_o + r_disc)): 1.25, the
+/// tuning procedure's choice.
 ///
 /// The tuning procedure (`ra-mpcc tune`, `sim/src/tuning.rs`) on the tuning suite
-/// `scenarios/tuning/` (16 encounters, 2 runs each; never a test suite), with the seamanship
-/// criterion (the comfort-distance shortfall at the closest points of approach) after the
-/// right-handed violations, chooses h = 1.25 for RA-MPCC (0 collisions, 0 goals missed, 0
-/// right-handed violations as at h = 1, and 2.66 m of comfort shortfall against 3.91 m at 1;
-/// 1.5 has 2 right-handed violations and 3.15 m). It is not adopted: with 1.25 the planner's
-/// seamanship requirement test `overtaking_in_open_water_keeps_the_comfort_distance_on_the_port_side`
-/// (`tests/planner/seamanship.rs`, an open-water scene the tuning suite lacks) fails, the
-/// overtake keeping 0.66 m of its 1.02 m comfort distance (0.85 of it required); with 1.5 every
-/// seamanship test passes (also with 3; at 4.8 the same overtake keeps 0.79 m). The seamanship
-/// weights were set with h = 1.5; the tuning suite needs an open-water overtake before its
-/// choice can be adopted (scenarios/README.md, "tuning/ and the tuning procedure").
-pub const RA_MPCC_SPREAD_H: f64 = 1.5;
+/// `scenarios/tuning/` (20 encounters with mirrors in two canals and an open-water basin, 2 runs
+/// each; never a test suite), with the seamanship criterion (the comfort-distance shortfall at
+/// the closest points of approach) after the right-handed violations, chooses h = 1.25 for
+/// RA-MPCC: 0 collisions, 0 goals missed and 0 right-handed violations as at h = 1, and 3.66 m of
+/// comfort shortfall over the 40 runs against 5.50 m at 1; 1.5 (the former default) has 2
+/// right-handed violations and 3.90 m. The open-water overtake that failed the seamanship test
+/// with 1.25 before (0.66 m of its 1.02 m comfort distance) lost its lane offset when the ego came
+/// abeam, not for want of spread: the held overtaking decision now carries the pass (see the
+/// lane decisions in `Planner::plan`), and every seamanship test passes with 1.25.
+pub const RA_MPCC_SPREAD_H: f64 = 1.25;
 
 /// Lateral spread factor h of LMPCC's J_HO Gaussian: 1, the tuning procedure's choice for
-/// LMPCC on the same tuning suite, tuned on LMPCC's own runs (14 right-handed violations for
-/// h = 0.5-1.25 and 2, 15 for 1.5, 3 and 4.8; among those with 14 the smallest comfort
-/// shortfall, 27.5 m over the 32 runs against 29.2 m at 0.75 and 1.25 and 34.5 m at the
-/// former 2; LMPCC has no seamanship terms). See [`RA_MPCC_SPREAD_H`].
+/// LMPCC on the same tuning suite, tuned on LMPCC's own runs (18 right-handed violations for
+/// h = 0.5-1.25, 19 for 1.5, 18-19 and 2 goals missed for 2-4.8; among those with 18 the
+/// smallest comfort shortfall, 33.4 m over the 40 runs against 35.0 m at 0.75 and 35.9 m at
+/// 1.25; LMPCC has no seamanship terms). See [`RA_MPCC_SPREAD_H`].
 pub const LMPCC_SPREAD_H: f64 = 1.0;
 
 /// The default h of `method` ([`RA_MPCC_SPREAD_H`], [`LMPCC_SPREAD_H`]).
@@ -977,16 +976,23 @@ impl Planner {
             let Some(o) = others.iter().find(|o| o.id == obstacles[i].id) else { continue };
             comfort[slot] = sea.comfort.distance(o.length, (o.vx - ego_k.vx).hypot(o.vy - ego_k.vy), self.settings.delta);
             domain[slot] = comfort[slot];
-            // The encounter's decision now, else the one taken earlier (held through the pass).
-            let decision = LaneDecision::for_encounter(&obstacles[i].encounter).or_else(|| self.decisions.iter().find(|(id, _)| *id == o.id).map(|(_, d)| *d));
+            // The encounter's decision now, then the one taken earlier (held through the pass):
+            // the first of them that still asks for a lane offset. A vessel being overtaken
+            // turns into one "crossing from starboard" when the ego comes abeam of it; giving way
+            // to it then asks for nothing (it does not cross the path), and without the held
+            // overtaking decision the ego swung back towards it alongside (0.66 m of a 1.02 m
+            // comfort distance in the open-water overtake of `tests/planner/seamanship.rs`).
+            let now = LaneDecision::for_encounter(&obstacles[i].encounter);
+            let held = self.decisions.iter().find(|(id, _)| *id == o.id).map(|(_, d)| *d);
             // The comfort distance is a passing distance: it applies to the vessels the ego
             // passes (head-on, overtaking, giving way to starboard); crossing traffic is left to
             // the hard rows and J_RoW (with it on every crossing vessel the crowded junction of
             // the multi suite ran out of SQP budget at K = 4).
             let mut passing_comfort = 0.0;
-            if let (true, Some(d)) = (sea.lane, decision) {
+            if sea.lane {
                 let input = LaneInput { path: &self.path, map: &self.map, theta: self.theta, speed: self.settings.reference_speed, delta: self.settings.delta };
-                if let Some(r) = lane_request(&sea, &input, o, d, comfort[slot]) {
+                let candidates = [now, held.filter(|h| Some(*h) != now)];
+                if let Some((d, r)) = candidates.into_iter().flatten().find_map(|d| lane_request(&sea, &input, o, d, comfort[slot]).map(|r| (d, r))) {
                     passing_comfort = r.comfort;
                     self.lane.push(r);
                     decisions.push((o.id, d));

@@ -179,6 +179,13 @@ pub fn tuning_canal() -> CanalGeometry {
     }
 }
 
+/// The tuning open water: 160 x 100 m free of obstacles, bounded by a 2 m bank on every side
+/// (a basin of another size than the open-water test suite's 200 x 120 m). Not a built-in: the
+/// tuning suite stores it as a ROS map (`scenarios/tuning/tuning_open_water.yaml` + `.pgm`).
+pub fn tuning_open_water() -> CanalGeometry {
+    CanalGeometry { name: "tuning_open_water", width: 160.0, height: 100.0, resolution: 0.5, water: vec![rect(2.0, 2.0, 158.0, 98.0)], obstacles: vec![] }
+}
+
 /// Geometry of a built-in map by name.
 pub fn builtin_geometry(name: &str) -> Option<CanalGeometry> {
     match name {
@@ -784,9 +791,9 @@ fn right_of_way_suite() -> Vec<SuiteScenario> {
 }
 
 /// The tuning suite: encounters not used by any test suite (the Herengracht-like junction's
-/// main canal, the 16 m [`tuning_canal`], other vessel sizes (4-15 m), speeds and offsets,
-/// other crossing timings), each lateral-offset case with its mirror image, so that no side
-/// of the centre line is favoured in the tuning either.
+/// main canal, the 16 m [`tuning_canal`], the [`tuning_open_water`] basin, other vessel sizes
+/// (4-15 m), speeds and offsets, other crossing timings), each lateral-offset case with its
+/// mirror image, so that no side of the centre line is favoured in the tuning either.
 fn tuning_suite() -> Vec<SuiteScenario> {
     let v = [3.0, 1.0, 0.1];
     let main_ego = || ([5.0, 54.5, 0.0, 1.0], vec![[5.0, 54.5], [70.0, 54.5], [135.0, 54.5]]);
@@ -869,6 +876,36 @@ fn tuning_suite() -> Vec<SuiteScenario> {
             140.0,
             canal_ego(),
             vec![traffic("slow_motorboat", "motorboat", 7.0, 2.4, human(vec![[22.0, 10.0], [141.0, 10.0]], 0.5, -0.6, 0.0, 39))],
+            v,
+        ),
+    ] {
+        out.extend(s.with_mirror());
+    }
+    // Open water (the tuning basin): an overtake and a head-on slightly off the ego's track,
+    // with mirrors. Without quays the lateral room is the planner's own choice: the comfort
+    // distance at the closest point of approach tells the h values apart where the canals'
+    // quays do not.
+    let map = "tuning_open_water.yaml";
+    let basin_ego = || ([15.0, 50.0, 0.0, 1.0], vec![[15.0, 50.0], [80.0, 50.0], [145.0, 50.0]]);
+    for s in [
+        SuiteScenario::new(
+            "tune_open_water_overtaking_motorboat",
+            "overtaking",
+            "Tuning open water: the ego catches up with a 6 m motorboat at 0.55 m/s, 0.4 m to its starboard of the ego's path.",
+            map,
+            140.0,
+            basin_ego(),
+            vec![traffic("slow_motorboat", "motorboat", 6.0, 2.2, human(vec![[32.0, 50.0], [158.0, 50.0]], 0.55, 0.4, 0.0, 46))],
+            v,
+        ),
+        SuiteScenario::new(
+            "tune_open_water_head_on_motorboat",
+            "head_on",
+            "Tuning open water: a 7 m motorboat comes head-on at 1.3 m/s, 0.5 m to its port of the ego's path.",
+            map,
+            140.0,
+            basin_ego(),
+            vec![traffic("motorboat", "motorboat", 7.0, 2.4, human(vec![[158.0, 50.0], [2.0, 50.0]], 1.3, -0.5, 0.0, 47))],
             v,
         ),
     ] {
@@ -1019,14 +1056,14 @@ fn suite_defs() -> Vec<SuiteDef> {
         SuiteDef {
             name: "tuning",
             manifest: manifest(
-                "Tuning suite (never reported as a test): head-on and overtaking encounters with mirrors in the junction's main canal and a 16 m canal, slow crossings; used by `ra-mpcc tune`.",
+                "Tuning suite (never reported as a test): head-on and overtaking encounters with mirrors in the junction's main canal, a 16 m canal and an open-water basin, slow crossings; used by `ra-mpcc tune`.",
                 &["ra-mpcc", "lmpcc"],
                 Some(2),
                 false,
                 SuiteRole::Tuning,
             ),
             scenarios: tuning_suite(),
-            maps: vec![tuning_canal()],
+            maps: vec![tuning_canal(), tuning_open_water()],
         },
     ]
 }

@@ -49,7 +49,7 @@ fn paper_h(method: Method) -> PlannerSettings {
 }
 
 /// The ablation variants. `paper_h`: the paper's lateral spread h = 4.8 instead of the tuned
-/// `planner_spread_h` (issue 13.6, 15.3; RA-MPCC 1.5, LMPCC 1), for both MPC methods; `no_row`: RA-MPCC without the
+/// `planner_spread_h` (issue 13.6, 15.3; RA-MPCC 1.25, LMPCC 1), for both MPC methods; `no_row`: RA-MPCC without the
 /// right-of-way rule (Q_RoW = 0 and the seamanship give-way decisions off, issue 15.2).
 pub const ABLATIONS: [Ablation; 3] = [
     Ablation { name: "ra-mpcc-paper-h", base: Method::RaMpcc, group: "paper_h", change: "RA-MPCC with the paper's h = 4.8", settings: || paper_h(Method::RaMpcc) },

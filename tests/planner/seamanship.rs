@@ -282,6 +282,34 @@ fn overtaking_in_open_water_keeps_the_comfort_distance_on_the_port_side() {
 }
 
 #[test]
+fn an_overtake_keeps_its_lane_while_the_overtaken_vessel_is_abeam() {
+    // As the ego comes abeam of the vessel it overtakes, the vessel's region turns into
+    // "crossing from starboard" and then "no encounter"; the overtaking lane offset must hold
+    // through the pass whatever the J_HO spread h does. With the smallest h of the tuning grid
+    // (0.5, least lateral push from J_HO) the ego used to drop its offset there and swing back
+    // towards the vessel alongside (0.66 m of a 1.02 m comfort distance at h = 1.25).
+    let track = motorboat(1, 20.0, 0.0, 0.0, 0.6);
+    let d_c = comfort(&track, 1.2);
+    for h in [0.5, 1.0] {
+        let mut s = settings(true);
+        s.regulation.h = h;
+        let run = simulate(open_water(), s, &[track], &WPS, start(), 90.0);
+        let f = figures(&run, &track, PlannerSettings::default().reference_speed);
+        eprintln!("h {h}: CPA ellipse {:.2} m (side {:+.2}) of comfort {d_c:.2} m", f.cpa_ellipse, f.side_at_cpa);
+        assert_eq!(run.failures, 0);
+        assert!(f.side_at_cpa > 0.0, "h {h}: overtook on the starboard side ({:+.2})", f.side_at_cpa);
+        assert!(f.cpa_ellipse >= 0.85 * d_c, "h {h}: CPA clearance {:.2} m below the comfort distance {d_c:.2} m", f.cpa_ellipse);
+        // Still clear of the vessel's comfort distance when its bow is abeam of the ego's
+        // stern (the pass is over only then): no swing back while alongside.
+        let half = 0.5 * (track.length + vessel::LENGTH);
+        for smp in run.samples.iter().filter(|smp| (smp.z[0] - track.at(smp.t).x).abs() <= half) {
+            let c = ellipse_clearance(&smp.z, &track.at(smp.t));
+            assert!(c >= 0.85 * d_c, "h {h}: alongside at t {:.1} s with {c:.2} m of {d_c:.2} m", smp.t);
+        }
+    }
+}
+
+#[test]
 fn giving_way_to_starboard_turns_to_starboard_never_to_port() {
     // A motorboat from the ego's starboard (south), heading north, on a collision course.
     let track = motorboat(1, 45.0, -38.0, std::f64::consts::FRAC_PI_2, 1.0);

@@ -107,13 +107,10 @@ fn tuning_is_deterministic_and_chooses_by_the_objective() {
 
 /// The committed tuning result (`scenarios/tuning_h.json`, written by
 /// `ra-mpcc tune --out scenarios/tuning_h.json`) is the procedure's result on the committed
-/// tuning suite, and the planner's h defaults follow it: LMPCC's is its choice; RA-MPCC's is its
-/// choice or, where the choice fails a seamanship requirement test (`RA_MPCC_SPREAD_H`), a
-/// value as safe on the suite (collisions, failures, missed goals). Fails when the suite
-/// changed (fingerprint), when the recorded choice does not follow from the recorded runs, when
-/// a default breaks the rule above, or when a
-/// spot-checked run no longer gives its recorded outcome (the planner changed: re-run the
-/// tuning and adopt its choice).
+/// tuning suite, and each MPC method's h default is its choice. Fails when the suite changed
+/// (fingerprint), when the recorded choice does not follow from the recorded runs, when a
+/// default is not the choice, or when a spot-checked run no longer gives its recorded outcome
+/// (the planner changed: re-run the tuning and adopt its choice).
 #[test]
 fn committed_h_defaults_are_tuning_optima() {
     let suite = scenarios_dir().join("tuning");
@@ -133,18 +130,7 @@ fn committed_h_defaults_are_tuning_optima() {
         let method = mpc_method(m).unwrap();
         let default = TuneParam::H.planner_default(method);
         assert!(optimal[m].contains(v));
-        let score = |h: f64| grid.iter().find(|p| p.value == h).map(|p| p.per_method[m].objective);
-        match method {
-            // LMPCC's default is the procedure's choice.
-            Method::Lmpcc => assert_eq!(default, *v, "LMPCC's default h is not the tuning choice {v} (scenarios/tuning_h.json)"),
-            // RA-MPCC keeps 1.5 where the choice fails a seamanship requirement test (see
-            // `RA_MPCC_SPREAD_H`): the default must still be on the grid and as safe as the
-            // choice (no collision, failed run or missed goal more).
-            Method::RaMpcc => {
-                let (d, c) = (score(default).expect("RA-MPCC's default h is on the grid"), score(*v).unwrap());
-                assert!(default == *v || d[..2] == c[..2], "RA-MPCC's default h = {default} ({d:?}) is less safe on the tuning suite than the choice {v} ({c:?})");
-            }
-        }
+        assert_eq!(default, *v, "{m}'s default h = {default} is not the tuning choice {v} (scenarios/tuning_h.json): adopt the choice");
     }
     // Spot check: per method, the first run at its chosen value with a violation or a comfort
     // shortfall (else the first at that value) gives the recorded outcome today.
