@@ -37,8 +37,22 @@ use crate::mem::Arena;
 const TAU: f64 = 0.995;
 /// Initial value of slacks and multipliers on a cold start.
 const INIT_INTERIOR: f64 = 1.0;
-/// Floor applied to slacks and multipliers of a warm start.
+/// Floor applied to the slacks of a warm start (and to the soft slacks and their multipliers).
 const WARM_FLOOR: f64 = 1e-2;
+/// In a solve that continues from the previous one (`warm_duals`, set by the SQP) the warm
+/// start keeps each side's multiplier, raised only where its product with the slack is below
+/// `max(WARM_PRODUCT * tol_comp, WARM_CENTRING * mu0)`, `mu0` the point's mean product
+/// (HPIPM's full warm start keeps them as they are); otherwise multipliers are floored at
+/// `WARM_FLOOR`. An inactive side of the previous solution, whose multiplier is tiny, then
+/// starts near its own complementarity instead of at `WARM_FLOOR * t`. Measured on
+/// canal-bench-v1 (200 steps): 5.08 -> 3.43 interior-point iterations per converged-SQP QP,
+/// 6.52 -> 4.73 per RTI step; product floors of 1e4 / 1e2 `tol_comp` gave 3.97 / 3.73 and
+/// 5.35 / 5.07. Without the centring floor an RTI run of the unicycle from `X0` stalls its
+/// QPs (complementarity stuck at 6e-3 after 50 iterations); in cold solves (first solve, a
+/// guess) the small multipliers broke infeasibility detection and filter cold starts.
+const WARM_PRODUCT: f64 = 1.0;
+/// See `WARM_PRODUCT`: the centring floor of a warm start, as a fraction of its mean product.
+const WARM_CENTRING: f64 = 0.1;
 /// A dual iterate `y` certifies infeasibility when `|G^T y|_inf <= CERT_TOL * h^T y`
 /// and `|y|_inf` is large against the cost (the cost terms are then negligible).
 const CERT_TOL: f64 = 1e-7;
@@ -409,6 +423,11 @@ pub struct QpSolverIn<'a> {
     cost_scale: f64,
     /// A hard row or box has `lower > upper` (infeasible without iterating).
     crossed: bool,
+    /// The warm start's multipliers come from a previous solution of a neighbouring QP (set by
+    /// the SQP in solves that continue from the previous one): a warm start keeps them, raised
+    /// only to the product floor of `WARM_PRODUCT` / `WARM_CENTRING`, instead of flooring them
+    /// at `WARM_FLOOR`.
+    pub(crate) warm_duals: bool,
     /// The heap block of an owned solver (`None` in a caller's block); freed last.
     #[cfg(feature = "alloc")]
     _owned: Option<crate::mem::OwnedBlock>,
@@ -472,6 +491,7 @@ impl<'a> QpSolverIn<'a> {
             ncomp: 0,
             cost_scale: 1.0,
             crossed: false,
+            warm_duals: false,
             #[cfg(feature = "alloc")]
             _owned: None,
         }
@@ -845,13 +865,14 @@ impl<'a> QpSolverIn<'a> {
                 xn.copy_from_slice(w.qp.bvec);
                 la::gemv_n(nx, w.nz, 1.0, w.qp.ab, w.it.z, 1.0, xn);
             }
-            self.push_inside(k, INIT_INTERIOR, false);
+            self.push_inside(k, INIT_INTERIOR, None);
         }
     }
 
     /// Warm start from the iterate in the block (x_0 set to the data's), pushed into the
     /// interior (slacks and multipliers floored).
     fn init_warm(&mut self) {
+        let product = if self.warm_duals { Some(WARM_PRODUCT * self.settings.tol_comp) } else { None };
         let nx = self.nx;
         let n = self.st.len() - 1;
         self.st[0].it.z[..nx].copy_from_slice(self.x0);
@@ -867,13 +888,50 @@ impl<'a> QpSolverIn<'a> {
                 it.lam_sl[j] = if side.sl_on[j] { (side.l1[j] + side.l2[j] * it.s_l[j] - it.lam_l[nz + j]).max(WARM_FLOOR) } else { 0.0 };
                 it.lam_su[j] = if side.su_on[j] { (side.l1[j] + side.l2[j] * it.s_u[j] - it.lam_u[nz + j]).max(WARM_FLOOR) } else { 0.0 };
             }
-            self.push_inside(k, WARM_FLOOR, true);
+            // Kept multipliers: floored here, or raised by `raise_products` below.
+            self.push_inside(k, WARM_FLOOR, Some(if product.is_some() { 0.0 } else { WARM_FLOOR }));
+        }
+        if let Some(p) = product {
+            self.raise_products(p, WARM_CENTRING);
+        }
+    }
+
+    /// Raises the multipliers of the active sides so that every product `t lam` is at least
+    /// `max(product, gamma * mu0)`, `mu0` the mean product of the point.
+    fn raise_products(&mut self, product: f64, gamma: f64) {
+        let (mut sum, mut cnt) = (0.0, 0usize);
+        for w in self.st.iter() {
+            for i in 0..w.m {
+                if w.side.mu[i] != 0.0 {
+                    sum += w.it.t_u[i] * w.it.lam_u[i];
+                    cnt += 1;
+                }
+                if w.side.ml[i] != 0.0 {
+                    sum += w.it.t_l[i] * w.it.lam_l[i];
+                    cnt += 1;
+                }
+            }
+        }
+        if cnt == 0 {
+            return;
+        }
+        let low = product.max(gamma * sum / cnt as f64);
+        for w in self.st.iter_mut() {
+            for i in 0..w.m {
+                if w.side.mu[i] != 0.0 {
+                    w.it.lam_u[i] = w.it.lam_u[i].max(low / w.it.t_u[i]);
+                }
+                if w.side.ml[i] != 0.0 {
+                    w.it.lam_l[i] = w.it.lam_l[i].max(low / w.it.t_l[i]);
+                }
+            }
         }
     }
 
     /// Sets `t` to the distance to the bound floored at `floor`; multipliers to `floor` on a
-    /// cold start or floored at it on a warm start; masked sides get `t = 1`, `lam = 0`.
-    fn push_inside(&mut self, k: usize, floor: f64, keep_lam: bool) {
+    /// cold start (`keep_lam` None), or on a warm start kept and floored at `keep_lam`; masked
+    /// sides get `t = 1`, `lam = 0`.
+    fn push_inside(&mut self, k: usize, floor: f64, keep_lam: Option<f64>) {
         let w = &mut self.st[k];
         let nz = w.nz;
         w.cond.rowv[..nz].copy_from_slice(&w.it.z);
@@ -882,14 +940,20 @@ impl<'a> QpSolverIn<'a> {
             let (su, sl) = if i >= nz { (w.it.s_u[i - nz], w.it.s_l[i - nz]) } else { (0.0, 0.0) };
             if w.side.mu[i] != 0.0 {
                 w.it.t_u[i] = (w.side.ub[i] + su - w.cond.rowv[i]).max(floor);
-                w.it.lam_u[i] = if keep_lam { w.it.lam_u[i].max(floor) } else { floor };
+                w.it.lam_u[i] = match keep_lam {
+                    Some(f) => w.it.lam_u[i].max(f),
+                    None => floor,
+                };
             } else {
                 w.it.t_u[i] = 1.0;
                 w.it.lam_u[i] = 0.0;
             }
             if w.side.ml[i] != 0.0 {
                 w.it.t_l[i] = (w.cond.rowv[i] + sl - w.side.lb[i]).max(floor);
-                w.it.lam_l[i] = if keep_lam { w.it.lam_l[i].max(floor) } else { floor };
+                w.it.lam_l[i] = match keep_lam {
+                    Some(f) => w.it.lam_l[i].max(f),
+                    None => floor,
+                };
             } else {
                 w.it.t_l[i] = 1.0;
                 w.it.lam_l[i] = 0.0;

@@ -488,6 +488,8 @@ impl<'a, K: OcpKernels, C: Clock> SqpSolverIn<'a, K, C> {
             binding = b;
             self.ws.qp_solver.set_settings(s)?;
         }
+        // Multipliers of a solve that continues from the previous one are a neighbouring QP's.
+        self.ws.qp_solver.warm_duals = !self.cold_solve;
         let mut qp_rep = self.ws.qp_solver.solve_in_place();
         let (mut first_attempt, mut fell_back) = (0, false);
         let failed = |r: &Result<crate::qp::QpReport, crate::qp::QpError>| {
@@ -508,6 +510,8 @@ impl<'a, K: OcpKernels, C: Clock> SqpSolverIn<'a, K, C> {
                     None => (self.settings.fallback_qp_settings(&dims), false),
                 };
                 self.ws.qp_solver.set_settings(s)?;
+                // The fallback starts where the first attempt stopped, floored as usual.
+                self.ws.qp_solver.warm_duals = false;
                 qp_rep = self.ws.qp_solver.solve_in_place();
                 out_of_budget = b && matches!(&qp_rep, Ok(r) if r.status == QpStatus::MaxIterations);
                 self.report.qp_fallbacks += 1;
