@@ -165,9 +165,13 @@ impl<'a> StageData<'a> {
     /// NaN or infinity in the matrices and vectors; NaN (or the wrong infinity) in bounds;
     /// non-finite or negative-`l2` soft penalties.
     pub(crate) fn check_finite(&self, k: usize) -> Result<(), QpError> {
-        let fin = |what: &'static str, data: &[f64]| match data.iter().position(|v| !v.is_finite()) {
-            Some(index) => Err(QpError::NonFinite { stage: k, what, index }),
-            None => Ok(()),
+        // The branch-free `all_finite` first; the position only when it finds something.
+        let fin = |what: &'static str, data: &[f64]| match all_finite(data) {
+            true => Ok(()),
+            false => match data.iter().position(|v| !v.is_finite()) {
+                Some(index) => Err(QpError::NonFinite { stage: k, what, index }),
+                None => Ok(()),
+            },
         };
         fin("h", self.h)?;
         fin("g", self.g)?;
@@ -202,5 +206,43 @@ impl<'a> StageData<'a> {
             }
         }
         Ok(())
+    }
+}
+
+/// Whether every entry is finite: `v - v` is `+0` exactly for a finite `v` and NaN for an
+/// infinity or a NaN, so the sums are `0` exactly iff all are finite (four independent sums,
+/// no branch per entry: about half the instructions of a `position` scan).
+fn all_finite(data: &[f64]) -> bool {
+    let mut acc = [0.0f64; 4];
+    let mut chunks = data.chunks_exact(4);
+    for c in &mut chunks {
+        for (a, v) in acc.iter_mut().zip(c) {
+            *a += v - v;
+        }
+    }
+    for v in chunks.remainder() {
+        acc[0] += v - v;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) == 0.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::all_finite;
+
+    #[test]
+    fn all_finite_finds_every_non_finite_entry() {
+        for len in 0..11 {
+            let base: std::vec::Vec<f64> = (0..len).map(|i| (i as f64 - 3.5) * 1e300).collect();
+            assert!(all_finite(&base), "len {len}");
+            for pos in 0..len {
+                for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                    let mut v = base.clone();
+                    v[pos] = bad;
+                    assert!(!all_finite(&v), "len {len} pos {pos} {bad}");
+                }
+            }
+        }
+        assert!(all_finite(&[f64::MAX, -f64::MAX, f64::MIN_POSITIVE, -0.0, 5e-324]));
     }
 }
