@@ -422,9 +422,16 @@ impl SqpSettings {
     ///   most `m` times the mean, so the QP's tolerance is at most
     ///   `QP_TOL_FRACTION * tol_comp / m` with `m` the number of bound sides of the model
     ///   (measured: an active thrust bound among ~500 rows stalled the SQP at comp 1.5e-6 with
-    ///   the QP's default 1e-8).
+    ///   the QP's default 1e-8). In real-time iteration there is no KKT test to stall (one QP
+    ///   per step, full step), so `m` is not applied there: the QP's complementarity tolerance
+    ///   is `min(qp.tol_comp, QP_TOL_FRACTION * tol_comp)` (measured on canal-bench-v1, 200
+    ///   steps: 4.73 -> 4.22 interior-point iterations per RTI step, the RTI closed-loop cost
+    ///   3001.667523 -> 3001.667501).
     pub fn effective_qp_settings(&self, dims: &OcpDims) -> QpSettings {
-        let sides = 2 * (dims.n * (dims.nx + dims.nu + dims.nh) + dims.nh_e);
+        let sides = match self.mode {
+            SqpMode::Converged => 2 * (dims.n * (dims.nx + dims.nu + dims.nh) + dims.nh_e),
+            SqpMode::RealTimeIteration => 1,
+        };
         let it = QpIterationSettings {
             tol_stat: self.qp.tol_stat.min(QP_TOL_FRACTION * self.tol_stat),
             tol_eq: self.qp.tol_eq.min(QP_TOL_FRACTION * self.tol_eq),
