@@ -212,6 +212,7 @@ impl<'a> StageData<'a> {
 /// Whether every entry is finite: `v - v` is `+0` exactly for a finite `v` and NaN for an
 /// infinity or a NaN, so the sums are `0` exactly iff all are finite (four independent sums,
 /// no branch per entry: about half the instructions of a `position` scan).
+#[allow(clippy::eq_op)] // `v - v` is the point: 0 or NaN
 fn all_finite(data: &[f64]) -> bool {
     let mut acc = [0.0f64; 4];
     let mut chunks = data.chunks_exact(4);
