@@ -637,3 +637,121 @@ pub fn write_result(result: &TuneResult, path: &Path) -> Result<(), TuneError> {
     let text = serde_json::to_string_pretty(result).map_err(|e| werr(&e))?;
     std::fs::write(path, text + "\n").map_err(|e| werr(&e))
 }
+
+/// The committed result file of the h tuning, relative to the suites root (`scenarios/`).
+pub const COMMITTED_H_RESULT: &str = "tuning_h.json";
+
+/// What was tuned, on what, and how: the tuning statement of an evaluation's report
+/// (`report.md` section "Tuning", `metrics.json` key `tuning`), read from the committed tuning
+/// result ([`COMMITTED_H_RESULT`] under the suites root) and today's planner defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TuningStatement {
+    /// The result file read (`<suites root>/tuning_h.json`).
+    pub result_file: String,
+    /// The suites with `role = "tuning"` under the suites root (never evaluated by `evaluate`).
+    pub tuning_suites: Vec<String>,
+    /// The parameter tuned (`h`).
+    pub param: String,
+    /// Today's planner default of the parameter per MPC method (the value this evaluation ran).
+    pub in_use: BTreeMap<String, f64>,
+    /// The paper's value.
+    pub paper_value: f64,
+    /// From the result file, when it could be read.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recorded: Option<RecordedTuning>,
+    /// Why the result file could not be read (missing, malformed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub problem: Option<String>,
+}
+
+/// The part of a [`TuneResult`] a tuning statement reports.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecordedTuning {
+    /// The tuning suite.
+    pub suite: String,
+    /// Its scenarios.
+    pub scenarios: usize,
+    /// Runs per scenario and method.
+    pub runs: usize,
+    /// Base seed.
+    pub seed: u64,
+    /// Candidate values.
+    pub values: Vec<f64>,
+    /// The objective and tie rule.
+    pub objective: String,
+    /// The choice per method.
+    pub chosen: BTreeMap<String, f64>,
+    /// The tied optima per method.
+    pub optimal: BTreeMap<String, Vec<f64>>,
+    /// Whether the suite's files still have the recorded fingerprint (false: the result is
+    /// stale, the suite changed since).
+    pub fingerprint_matches: bool,
+}
+
+impl TuningStatement {
+    /// The statement for the suites under `suites_root`. Never fails: a missing or unreadable
+    /// result is stated in [`TuningStatement::problem`].
+    pub fn read(suites_root: &Path) -> Self {
+        let file = suites_root.join(COMMITTED_H_RESULT);
+        let tuning_suites = scenario::discover_suites(suites_root)
+            .map(|v| v.into_iter().filter(|e| e.manifest.role == SuiteRole::Tuning).map(|e| e.dir.display().to_string()).collect())
+            .unwrap_or_default();
+        let in_use = [Method::RaMpcc, Method::Lmpcc].into_iter().map(|m| (m.name().to_string(), TuneParam::H.planner_default(m))).collect();
+        let mut out = Self { result_file: file.display().to_string(), tuning_suites, param: TuneParam::H.name().into(), in_use, paper_value: RegulationParams::default().h, recorded: None, problem: None };
+        if !file.is_file() {
+            out.problem = Some(format!("no committed tuning result at {}", file.display()));
+            return out;
+        }
+        match read_result(&file) {
+            Ok(r) => {
+                let suite_dir = suites_root.join(Path::new(&r.suite).file_name().unwrap_or_default());
+                let fingerprint_matches = suite_fingerprint(&suite_dir).is_ok_and(|f| f == r.suite_fingerprint);
+                out.param = r.param.name().into();
+                out.paper_value = r.paper_value;
+                out.recorded = Some(RecordedTuning { suite: r.suite, scenarios: r.scenarios.len(), runs: r.runs, seed: r.seed, values: r.values, objective: r.objective, chosen: r.chosen, optimal: r.optimal, fingerprint_matches });
+            }
+            Err(e) => out.problem = Some(e.to_string()),
+        }
+        out
+    }
+
+    /// The `report.md` section.
+    pub fn render(&self) -> String {
+        let mut s = String::from("## Tuning\n\n");
+        let fmt_v = |v: &[f64]| v.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join(", ");
+        s.push_str(&format!(
+            "Tuned planner parameters: one, the J_HO lateral spread `{}` (per MPC method, each on its own runs). Tuning suites (role \"tuning\", never evaluated by `evaluate`, so no suite of this report was used for tuning): {}.\n\n",
+            self.param,
+            if self.tuning_suites.is_empty() { "none found".to_string() } else { self.tuning_suites.iter().map(|d| format!("`{d}`")).collect::<Vec<_>>().join(", ") }
+        ));
+        match &self.recorded {
+            Some(r) => {
+                s.push_str(&format!(
+                    "Procedure: `ra-mpcc tune --suite {} --param {} --values {} --out {}` ({} scenarios x {} runs, seed {}, K = 1, deterministic budgets). Objective: {}.\n\n",
+                    r.suite,
+                    self.param,
+                    r.values.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join(","),
+                    self.result_file,
+                    r.scenarios,
+                    r.runs,
+                    r.seed,
+                    r.objective
+                ));
+                if !r.fingerprint_matches {
+                    s.push_str(&format!("**Warning: the tuning suite's files changed since `{}` was written: the recorded choice is stale; re-run the procedure.**\n\n", self.result_file));
+                }
+                s.push_str("| method | procedure's choice | tied optima | value in this evaluation | paper's value |\n|---|---:|---:|---:|---:|\n");
+                for (m, v) in &self.in_use {
+                    let chosen = r.chosen.get(m).map_or("-".to_string(), |c| format!("{c}"));
+                    let optimal = r.optimal.get(m).map_or("-".to_string(), |o| fmt_v(o));
+                    let flag = if r.chosen.get(m) == Some(v) { String::new() } else { " (not the choice)".to_string() };
+                    s.push_str(&format!("| {m} | {chosen} | {optimal} | {v}{flag} | {} |\n", self.paper_value));
+                }
+                s.push('\n');
+            }
+            None => s.push_str(&format!("No tuning result could be read: {}.\n\n", self.problem.as_deref().unwrap_or("unknown"))),
+        }
+        s.push_str("Table I with the paper's value: the `paper_h` ablation rows. Every other planner parameter is the paper's or an engineering / literature value, none chosen by a search on a test suite (`scenarios/README.md`, \"The other planner parameters\").\n\n");
+        s
+    }
+}

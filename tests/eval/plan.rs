@@ -118,3 +118,49 @@ fn every_entry_carries_its_description_into_its_report() {
     assert_eq!(d[..2], ["eight", "mirror images"]);
     assert!(d[2].contains("ablation"));
 }
+
+#[test]
+fn the_report_states_what_was_tuned_on_what_from_the_committed_result() {
+    // The real suites: the committed h tuning result and today's defaults.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let t = canal_sim::tuning::TuningStatement::read(&root);
+    assert_eq!(t.problem, None);
+    assert_eq!(t.param, "h");
+    assert_eq!(t.paper_value, 4.8);
+    assert!(t.tuning_suites.iter().any(|d| d.ends_with("tuning")), "{:?}", t.tuning_suites);
+    let r = t.recorded.as_ref().expect("scenarios/tuning_h.json is read");
+    assert!(r.fingerprint_matches, "scenarios/tuning changed since scenarios/tuning_h.json was written");
+    for m in ["ra-mpcc", "lmpcc"] {
+        assert_eq!(r.chosen.get(m), t.in_use.get(m), "{m}: the value evaluated is the procedure's choice");
+    }
+    let text = t.render();
+    assert!(text.starts_with("## Tuning\n"));
+    assert!(text.contains("| ra-mpcc | 1.25 | 1.25 | 1.25 | 4.8 |"), "{text}");
+    assert!(!text.contains("not the choice") && !text.contains("stale"), "{text}");
+    // A plan over these suites carries it into the top-level report.
+    let plan = EvalPlan::build(&request(&root.join("paper"), Some(&root))).unwrap();
+    assert_eq!(plan.tuning.as_ref(), Some(&t));
+}
+
+#[test]
+fn a_missing_tuning_result_is_stated_not_an_error() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path();
+    let top = suite_dir(root, "paper", Some("description = \"eight\"\n"));
+    suite_dir(root, "tuning", Some("role = \"tuning\"\n"));
+    let plan = EvalPlan::build(&request(&top, Some(root))).unwrap();
+    let t = plan.tuning.expect("a suites root gives a statement");
+    assert!(t.recorded.is_none());
+    assert!(t.problem.as_deref().is_some_and(|p| p.contains("tuning_h.json")), "{:?}", t.problem);
+    assert_eq!(t.tuning_suites.len(), 1);
+    let text = t.render();
+    assert!(text.contains("No tuning result could be read"), "{text}");
+    // A malformed one names the file.
+    std::fs::write(root.join("tuning_h.json"), "{ \"format\": 3 }").unwrap();
+    let t = canal_sim::tuning::TuningStatement::read(root);
+    assert!(t.problem.as_deref().is_some_and(|p| p.contains("tuning_h.json")), "{:?}", t.problem);
+    // Without a suites root (the top-level suite only) there is none.
+    let mut req = request(&top, None);
+    req.ablations = false;
+    assert!(EvalPlan::build(&req).unwrap().tuning.is_none());
+}

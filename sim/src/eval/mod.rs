@@ -416,6 +416,10 @@ pub struct SuiteReport {
     /// Top level of an evaluation plan only: the other test suites by name.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub suites: BTreeMap<String, SuiteSummary>,
+    /// Top level of an evaluation plan only: what was tuned, on what, and how
+    /// ([`crate::tuning::TuningStatement`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tuning: Option<crate::tuning::TuningStatement>,
 }
 
 /// A test suite's part of the top-level `metrics.json` (`suites` -> name): the suite report's
@@ -651,7 +655,8 @@ pub fn run_plan(plan: &EvalPlan, registry: &MethodRegistry, out: &Path, force: b
     if !sharded && reports.len() > 1 {
         if let Some(top) = entries.first() {
             let (scenarios, _) = load_scenarios(&top.options.suite_dir)?;
-            let combined = combine_reports(&reports[0].1, &reports[1..]);
+            let mut combined = combine_reports(&reports[0].1, &reports[1..]);
+            combined.tuning = plan.tuning.clone();
             write_report(dir.path(), &combined, &scenarios, &top.options.metrics)?;
             reports[0].1 = combined;
         }
@@ -798,6 +803,7 @@ pub fn run_suite_into(opts: &EvalOptions, registry: &MethodRegistry, dir: &Path)
         figures,
         description: opts.description.clone(),
         suites: BTreeMap::new(),
+        tuning: None,
     };
     match &opts.shard {
         // A shard's summaries cover only its slice: it writes the shard result that `merge` reads.

@@ -84,6 +84,8 @@ pub struct PlanRequest {
 pub struct EvalPlan {
     /// The entries, in run and report order.
     pub suites: Vec<PlannedSuite>,
+    /// The tuning statement of the top-level report (None without a suites root).
+    pub tuning: Option<crate::tuning::TuningStatement>,
 }
 
 fn same_dir(a: &Path, b: &Path) -> bool {
@@ -134,7 +136,8 @@ impl EvalPlan {
             s.options.description = s.description.clone();
             s.options.validate()?;
         }
-        Ok(Self { suites })
+        let tuning = req.suites_root.as_deref().map(crate::tuning::TuningStatement::read);
+        Ok(Self { suites, tuning })
     }
 
     /// Make this plan shard `spec` of a sharded evaluation: the whole plan is balanced in one

@@ -98,6 +98,9 @@ pub fn render_report(r: &SuiteReport, scenarios: &[Scenario], metrics: &MetricSe
     if !r.ablation.is_empty() {
         s.push_str(&ablation_section(r, metrics));
     }
+    if let Some(t) = &r.tuning {
+        s.push_str(&t.render());
+    }
     for (name, sub) in &r.suites {
         s.push_str(&format!("## Suite `{name}`{}\n\n", if sub.description.is_empty() { String::new() } else { format!(": {}", sub.description) }));
         s.push_str(&format!(
