@@ -93,7 +93,10 @@ pub fn render_report(r: &SuiteReport, scenarios: &[Scenario], metrics: &MetricSe
             })
             .collect();
         s.push_str(&table(metrics, Table::PerScenario, &["Scenario", "encounter", "Method"], &rows));
-        s.push('\n');        s.push_str(&per_side_table(metrics, at));
+        s.push('\n');
+        s.push_str(&format!("## Passing per scenario{kk}\n\n"));
+        s.push_str(&passing_per_scenario_table(at));
+        s.push_str(&per_side_table(metrics, at));
     }
     if !r.ablation.is_empty() {
         s.push_str(&ablation_section(r, metrics));
@@ -124,6 +127,8 @@ pub fn render_report(r: &SuiteReport, scenarios: &[Scenario], metrics: &MetricSe
             s.push_str("### Per encounter type (first K)\n\n");
             s.push_str(&per_encounter_table(&at.methods));
             s.push('\n');
+            s.push_str("### Passing per scenario (first K)\n\n");
+            s.push_str(&passing_per_scenario_table(at));
         }
     }
     let failed_runs: Vec<&RunResult> = r.runs.iter().filter(|x| x.failed()).collect();
@@ -275,6 +280,36 @@ fn per_encounter_table(methods: &BTreeMap<String, MethodSummary>) -> String {
          action onset [s before the CPA]: first departure from the unobstructed plan (heading more than 5 deg off the path tangent, or speed below 90 % of the reference); \
          largest heading change [deg] and speed loss [%] up to the CPA; time alongside [s] when overtaking; side: where the other vessel was at the CPA; order: whether the ego was ahead of it (definitions in `sim/src/metrics/encounter.rs`).\n",
     );
+    s
+}
+
+/// Per scenario and method, how the ego passed each encounter type: the passing side and order
+/// counts of the per-encounter metrics (where the methods differ by what the rules ask, e.g.
+/// astern of a priority vessel, this is where it shows, scenario by scenario).
+fn passing_per_scenario_table(at: &SlowdownReport) -> String {
+    let mut s = String::from("| Scenario | Method | encounter | n | passed port / starboard | ego ahead / astern |\n|---|---|---|---:|---:|---:|\n");
+    let mut rows = 0;
+    for (sc, per) in &at.per_scenario {
+        for (m, v) in per {
+            let Some(pe) = v.get(PER_ENCOUNTER_KEY) else { continue };
+            for kind in ENCOUNTER_TYPES {
+                let e = &pe[kind];
+                let n = e["encounters"].as_u64().unwrap_or(0);
+                if n == 0 {
+                    continue;
+                }
+                rows += 1;
+                s.push_str(&format!(
+                    "| {sc} | {m} | {kind} | {n} | {} / {} | {} / {} |\n",
+                    e["passing_side"]["port"], e["passing_side"]["starboard"], e["passing_order"]["ahead"], e["passing_order"]["astern"]
+                ));
+            }
+        }
+    }
+    if rows == 0 {
+        return "No encounters.\n\n".into();
+    }
+    s.push_str("\nSide: where the other vessel was at the closest point of approach; order: whether the ego was ahead of it then (per-encounter metrics, `sim/src/metrics/encounter.rs`).\n\n");
     s
 }
 

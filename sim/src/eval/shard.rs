@@ -703,12 +703,9 @@ pub fn merge(shard_dirs: &[PathBuf], out: &Path, force: bool, metrics: &MetricSe
     // The top level of the plan: the other suites' summaries and the ablations, as `evaluate`.
     if reports.len() > 1 {
         let mut combined = super::combine_reports(&reports[0].1, &reports[1..]);
-        // The shards do not carry the suites root: the tuning result is looked up beside the
-        // top-level suite (`scenarios/paper` -> `scenarios/tuning_h.json`), as `evaluate` finds it.
-        combined.tuning = Path::new(&combined.suite_dir)
-            .parent()
-            .filter(|root| root.join(crate::tuning::COMMITTED_H_RESULT).is_file())
-            .map(crate::tuning::TuningStatement::read);
+        // The shards do not carry the suites root: the tuning statement is read beside the
+        // top-level suite (`scenarios/paper` -> `scenarios/`), where a default `evaluate` reads it.
+        combined.tuning = Path::new(&combined.suite_dir).parent().map(crate::tuning::TuningStatement::read);
         write_report(dir.path(), &combined, &top_scenarios, metrics)?;
         reports[0].1 = combined;
     }
