@@ -71,9 +71,9 @@ const PSI: usize = ra_mpcc::state::PSI;
 /// `scenarios/tuning/` (20 encounters with mirrors in two canals and an open-water basin, 2 runs
 /// each; never a test suite), with the seamanship criterion (the comfort-distance shortfall at
 /// the closest points of approach) after the right-handed violations, chooses h = 1.25 for
-/// RA-MPCC: 0 collisions, 0 goals missed and 0 right-handed violations as at h = 1, and 3.66 m of
-/// comfort shortfall over the 40 runs against 5.50 m at 1; 1.5 (the former default) has 2
-/// right-handed violations and 3.90 m. The open-water overtake that failed the seamanship test
+/// RA-MPCC: 0 collisions, 0 goals missed and 0 right-handed violations as at h = 1, and 3.97 m of
+/// comfort shortfall over the 40 runs against 5.71 m at 1; 1.5 (the former default) has 2
+/// right-handed violations and 4.00 m. The open-water overtake that failed the seamanship test
 /// with 1.25 before (0.66 m of its 1.02 m comfort distance) lost its lane offset when the ego came
 /// abeam, not for want of spread: the held overtaking decision now carries the pass (see the
 /// lane decisions in `Planner::plan`), and every seamanship test passes with 1.25.
@@ -81,7 +81,7 @@ pub const RA_MPCC_SPREAD_H: f64 = 1.25;
 
 /// Lateral spread factor h of LMPCC's J_HO Gaussian: 1, the tuning procedure's choice for
 /// LMPCC on the same tuning suite, tuned on LMPCC's own runs (18 right-handed violations for
-/// h = 0.5-1.25, 19 for 1.5, 18-19 and 2 goals missed for 2-4.8; among those with 18 the
+/// h = 0.5-1.25, 19 for 1.5, 18-20 and 2 goals missed for 2-4.8; among those with 18 the
 /// smallest comfort shortfall, 33.4 m over the 40 runs against 35.0 m at 0.75 and 35.9 m at
 /// 1.25; LMPCC has no seamanship terms). See [`RA_MPCC_SPREAD_H`].
 pub const LMPCC_SPREAD_H: f64 = 1.0;
