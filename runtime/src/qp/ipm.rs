@@ -680,13 +680,11 @@ impl<'a> QpSolverIn<'a> {
             }
             let alpha = if self.ncomp == 0 {
                 // No inequalities: one Newton step solves the equality-constrained QP.
-                self.comp_rhs(0.0, false);
-                self.newton_step();
+                self.newton_step(Some((0.0, false)));
                 1.0
             } else {
                 // Predictor (affine scaling) direction.
-                self.comp_rhs(0.0, false);
-                self.newton_step();
+                self.newton_step(Some((0.0, false)));
                 let a_aff = self.step_length(1.0);
                 let mu_aff = self.mu_after(a_aff);
                 let sigma = {
@@ -704,16 +702,14 @@ impl<'a> QpSolverIn<'a> {
                     // reaches the boundary before the residuals vanish and the steps collapse.
                     target = target.max(LAG_HOLD * r.mu);
                 }
-                self.comp_rhs(target, true);
-                self.newton_step();
+                self.newton_step(Some((target, true)));
                 self.refine_all(r.stat, refine_passes);
                 let mut a = self.step_length(TAU);
                 if a < CORRECTOR_GUARD * a_aff {
                     // The second-order term hurt (it can near the solution): take the centred
                     // Newton direction without it (`refine` overwrote the residuals).
                     self.residuals();
-                    self.comp_rhs(target, false);
-                    self.newton_step();
+                    self.newton_step(Some((target, false)));
                     self.refine_all(r.stat, refine_passes);
                     a = self.step_length(TAU);
                 }
@@ -811,20 +807,23 @@ impl<'a> QpSolverIn<'a> {
                 }
                 ncomp += usize::from(side.sl_on[i]) + usize::from(side.su_on[i]);
             }
-            let list = |on: &mut [usize], flags: &mut dyn Iterator<Item = bool>| {
+            // Index lists (monomorphic loops: no call per entry). `on` is as long as `flags`.
+            fn list<T: Copy>(on: &mut [usize], flags: &[T], is_on: impl Fn(T) -> bool) -> usize {
                 let mut n = 0;
-                for (i, f) in flags.enumerate() {
-                    if f {
-                        on[n] = i;
+                for (i, &f) in flags.iter().enumerate() {
+                    if is_on(f) {
+                        if let Some(slot) = on.get_mut(n) {
+                            *slot = i;
+                        }
                         n += 1;
                     }
                 }
                 n
-            };
-            side.n_on_u = list(side.on_u, &mut side.mu.iter().map(|v| *v != 0.0));
-            side.n_on_l = list(side.on_l, &mut side.ml.iter().map(|v| *v != 0.0));
-            side.n_on_su = list(side.on_su, &mut side.su_on.iter().copied());
-            side.n_on_sl = list(side.on_sl, &mut side.sl_on.iter().copied());
+            }
+            side.n_on_u = list(side.on_u, side.mu, |v: f64| v != 0.0);
+            side.n_on_l = list(side.on_l, side.ml, |v: f64| v != 0.0);
+            side.n_on_su = list(side.on_su, side.su_on, |f: bool| f);
+            side.n_on_sl = list(side.on_sl, side.sl_on, |f: bool| f);
         }
         self.ncomp = ncomp;
         self.cost_scale = 1.0 + gmax;
@@ -1183,53 +1182,70 @@ impl<'a> QpSolverIn<'a> {
         }
     }
 
-    /// Complementarity right-hand sides: `t lam - target` (predictor: target 0), plus
-    /// `dt dlam` of the predictor step when `corrector`.
-    fn comp_rhs(&mut self, target: f64, corrector: bool) {
-        for w in self.st.iter_mut() {
-            let (m, ng) = (w.m, w.ng);
-            let (it, st, side, res) = (&w.it, &w.step, &w.side, &mut w.res);
-            let (t_u, t_l, lam_u, lam_l) = (&it.t_u[..m], &it.t_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
-            let (dt_u, dt_l, dlam_u, dlam_l) = (&st.t_u[..m], &st.t_l[..m], &st.lam_u[..m], &st.lam_l[..m]);
-            let (mu, ml, c_u, c_l) = (&side.mu[..m], &side.ml[..m], &mut res.c_u[..m], &mut res.c_l[..m]);
-            for i in 0..m {
-                let (mut cu, mut cl) = (t_u[i] * lam_u[i] - target, t_l[i] * lam_l[i] - target);
-                if corrector {
-                    cu += dt_u[i] * dlam_u[i];
-                    cl += dt_l[i] * dlam_l[i];
-                }
-                c_u[i] = mu[i] * cu;
-                c_l[i] = ml[i] * cl;
+    /// Complementarity right-hand sides of one stage: `t lam - target` (predictor: target 0),
+    /// plus `dt dlam` of the predictor step when `CORR`, and in the same pass the condensed
+    /// rows `q` of [`newton_step`](Self::newton_step) (each entry's operations and their
+    /// order are those of two separate loops: the right-hand sides, then `q`).
+    #[inline(always)]
+    fn comp_rhs_stage<const CORR: bool>(w: &mut StageWork<'_>, target: f64) {
+        let (m, ng) = (w.m, w.ng);
+        let (it, st, side, res, cond) = (&w.it, &w.step, &w.side, &mut w.res, &mut w.cond);
+        let (t_u, t_l, lam_u, lam_l) = (&it.t_u[..m], &it.t_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
+        let (dt_u, dt_l, dlam_u, dlam_l) = (&st.t_u[..m], &st.t_l[..m], &st.lam_u[..m], &st.lam_l[..m]);
+        let (mu, ml, c_u, c_l) = (&side.mu[..m], &side.ml[..m], &mut res.c_u[..m], &mut res.c_l[..m]);
+        let (r_tu, r_tl, inv_tu, inv_tl) = (&res.r_tu[..m], &res.r_tl[..m], &cond.inv_tu[..m], &cond.inv_tl[..m]);
+        let q_row = &mut cond.q_row[..m];
+        for i in 0..m {
+            let (mut cu, mut cl) = (t_u[i] * lam_u[i] - target, t_l[i] * lam_l[i] - target);
+            if CORR {
+                cu += dt_u[i] * dlam_u[i];
+                cl += dt_l[i] * dlam_l[i];
             }
-            let (s_u, s_l, lam_su, lam_sl) = (&it.s_u[..ng], &it.s_l[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
-            let (ds_u, ds_l, dlam_su, dlam_sl) = (&st.s_u[..ng], &st.s_l[..ng], &st.lam_su[..ng], &st.lam_sl[..ng]);
-            let (su_on, sl_on, c_su, c_sl) = (&side.su_on[..ng], &side.sl_on[..ng], &mut res.c_su[..ng], &mut res.c_sl[..ng]);
-            for j in 0..ng {
-                let (mut cu, mut cl) = (s_u[j] * lam_su[j] - target, s_l[j] * lam_sl[j] - target);
-                if corrector {
-                    cu += ds_u[j] * dlam_su[j];
-                    cl += ds_l[j] * dlam_sl[j];
-                }
-                c_su[j] = if su_on[j] { cu } else { 0.0 };
-                c_sl[j] = if sl_on[j] { cl } else { 0.0 };
+            let (cu, cl) = (mu[i] * cu, ml[i] * cl);
+            c_u[i] = cu;
+            c_l[i] = cl;
+            let qu = (lam_u[i] * r_tu[i] - cu) * inv_tu[i];
+            let ql = (lam_l[i] * r_tl[i] - cl) * inv_tl[i];
+            q_row[i] = qu - ql;
+        }
+        let (s_u, s_l, lam_su, lam_sl) = (&it.s_u[..ng], &it.s_l[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
+        let (ds_u, ds_l, dlam_su, dlam_sl) = (&st.s_u[..ng], &st.s_l[..ng], &st.lam_su[..ng], &st.lam_sl[..ng]);
+        let (su_on, sl_on, c_su, c_sl) = (&side.su_on[..ng], &side.sl_on[..ng], &mut res.c_su[..ng], &mut res.c_sl[..ng]);
+        for j in 0..ng {
+            let (mut cu, mut cl) = (s_u[j] * lam_su[j] - target, s_l[j] * lam_sl[j] - target);
+            if CORR {
+                cu += ds_u[j] * dlam_su[j];
+                cl += ds_l[j] * dlam_sl[j];
             }
+            c_su[j] = if su_on[j] { cu } else { 0.0 };
+            c_sl[j] = if sl_on[j] { cl } else { 0.0 };
         }
     }
 
     /// Condensed gradient, Riccati vector pass, recovery of the eliminated step components.
-    fn newton_step(&mut self) {
+    ///
+    /// `rhs = Some((target, corrector))` first forms the complementarity right-hand sides
+    /// (`t lam - target`, plus `dt dlam` of the predictor step when `corrector`) in the same
+    /// pass; `None` (refinement) uses those in `res`.
+    fn newton_step(&mut self, rhs: Option<(f64, bool)>) {
         for w in self.st.iter_mut() {
-            let (ng, nz, m) = (w.ng, w.nz, w.m);
-            let (it, res, cond, side) = (&w.it, &w.res, &mut w.cond, &w.side);
-            {
-                let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[..m], &it.lam_l[..m], &res.r_tu[..m], &res.r_tl[..m]);
-                let (c_u, c_l, inv_tu, inv_tl) = (&res.c_u[..m], &res.c_l[..m], &cond.inv_tu[..m], &cond.inv_tl[..m]);
-                for (i, q) in cond.q_row[..m].iter_mut().enumerate() {
-                    let qu = (lam_u[i] * r_tu[i] - c_u[i]) * inv_tu[i];
-                    let ql = (lam_l[i] * r_tl[i] - c_l[i]) * inv_tl[i];
-                    *q = qu - ql;
+            match rhs {
+                Some((target, false)) => Self::comp_rhs_stage::<false>(w, target),
+                Some((target, true)) => Self::comp_rhs_stage::<true>(w, target),
+                None => {
+                    let m = w.m;
+                    let (it, res, cond) = (&w.it, &w.res, &mut w.cond);
+                    let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[..m], &it.lam_l[..m], &res.r_tu[..m], &res.r_tl[..m]);
+                    let (c_u, c_l, inv_tu, inv_tl) = (&res.c_u[..m], &res.c_l[..m], &cond.inv_tu[..m], &cond.inv_tl[..m]);
+                    for (i, q) in cond.q_row[..m].iter_mut().enumerate() {
+                        let qu = (lam_u[i] * r_tu[i] - c_u[i]) * inv_tu[i];
+                        let ql = (lam_l[i] * r_tl[i] - c_l[i]) * inv_tl[i];
+                        *q = qu - ql;
+                    }
                 }
             }
+            let (ng, nz, m) = (w.ng, w.nz, w.m);
+            let (it, res, cond, side) = (&w.it, &w.res, &mut w.cond, &w.side);
             {
                 let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[nz..m], &it.lam_l[nz..m], &res.r_tu[nz..m], &res.r_tl[nz..m]);
                 let (c_u, c_l, inv_tu, inv_tl) = (&res.c_u[nz..m], &res.c_l[nz..m], &cond.inv_tu[nz..m], &cond.inv_tl[nz..m]);
@@ -1400,7 +1416,7 @@ impl<'a> QpSolverIn<'a> {
         for w in self.st.iter_mut() {
             w.bk.copy_from(&w.step);
         }
-        self.newton_step();
+        self.newton_step(None);
         for w in self.st.iter_mut() {
             w.step.add(&w.bk);
         }
