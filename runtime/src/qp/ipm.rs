@@ -764,30 +764,29 @@ impl<'a> QpSolverIn<'a> {
             }
             let s = &w.qp;
             let side = &mut w.side;
-            let mut set = |i: usize, lo: f64, hi: f64, on: bool| {
+            // `hard`: a pair of sides with lower > upper makes the QP infeasible (soft rows
+            // may cross: their slacks absorb it).
+            let mut set = |i: usize, lo: f64, hi: f64, on: bool, hard: bool| {
                 let lo_on = on && lo != f64::NEG_INFINITY;
                 let hi_on = on && hi != f64::INFINITY;
                 side.ml[i] = if lo_on { 1.0 } else { 0.0 };
                 side.mu[i] = if hi_on { 1.0 } else { 0.0 };
                 side.lb[i] = if lo_on { lo } else { 0.0 };
                 side.ub[i] = if hi_on { hi } else { 0.0 };
+                if hard && lo_on && hi_on && lo > hi {
+                    crossed = true;
+                }
                 usize::from(lo_on) + usize::from(hi_on)
             };
             for i in 0..nx {
                 // Bounds on x_0 are ignored: x_0 is fixed.
-                ncomp += set(i, s.lbx[i], s.ubx[i], k > 0);
+                ncomp += set(i, s.lbx[i], s.ubx[i], k > 0, true);
             }
             for i in 0..nu {
-                ncomp += set(nx + i, s.lbu[i], s.ubu[i], true);
+                ncomp += set(nx + i, s.lbu[i], s.ubu[i], true, true);
             }
             for i in 0..ng {
-                ncomp += set(nz + i, s.lg[i], s.ug[i], true);
-            }
-            for i in 0..nz + ng {
-                let soft = i >= nz && s.soft[i - nz].is_some();
-                if !soft && side.ml[i] != 0.0 && side.mu[i] != 0.0 && side.lb[i] > side.ub[i] {
-                    crossed = true;
-                }
+                ncomp += set(nz + i, s.lg[i], s.ug[i], true, s.soft[i].is_none());
             }
             for i in 0..ng {
                 match s.soft[i] {
@@ -931,32 +930,36 @@ impl<'a> QpSolverIn<'a> {
     /// cold start (`keep_lam` None), or on a warm start kept and floored at `keep_lam`; masked
     /// sides get `t = 1`, `lam = 0`.
     fn push_inside(&mut self, k: usize, floor: f64, keep_lam: Option<f64>) {
-        let w = &mut self.st[k];
-        let nz = w.nz;
-        w.cond.rowv[..nz].copy_from_slice(&w.it.z);
+        #[inline(always)]
+        fn side(on: f64, dist: f64, floor: f64, keep_lam: Option<f64>, t: &mut f64, lam: &mut f64) {
+            if on != 0.0 {
+                *t = dist.max(floor);
+                *lam = match keep_lam {
+                    Some(f) => lam.max(f),
+                    None => floor,
+                };
+            } else {
+                *t = 1.0;
+                *lam = 0.0;
+            }
+        }
+        let Some(w) = self.st.get_mut(k) else { return };
+        let (nz, ng, m) = (w.nz, w.ng, w.m);
+        // Box rows are `z` itself (no slack: `+ 0.0` kept, as in the one-loop form); only the
+        // general rows are formed. Slices bound to locals of their exact lengths.
         w.rows.mul(w.qp.cd, w.it.z, &mut w.cond.rowv[nz..]);
-        for i in 0..w.m {
-            let (su, sl) = if i >= nz { (w.it.s_u[i - nz], w.it.s_l[i - nz]) } else { (0.0, 0.0) };
-            if w.side.mu[i] != 0.0 {
-                w.it.t_u[i] = (w.side.ub[i] + su - w.cond.rowv[i]).max(floor);
-                w.it.lam_u[i] = match keep_lam {
-                    Some(f) => w.it.lam_u[i].max(f),
-                    None => floor,
-                };
-            } else {
-                w.it.t_u[i] = 1.0;
-                w.it.lam_u[i] = 0.0;
-            }
-            if w.side.ml[i] != 0.0 {
-                w.it.t_l[i] = (w.cond.rowv[i] + sl - w.side.lb[i]).max(floor);
-                w.it.lam_l[i] = match keep_lam {
-                    Some(f) => w.it.lam_l[i].max(f),
-                    None => floor,
-                };
-            } else {
-                w.it.t_l[i] = 1.0;
-                w.it.lam_l[i] = 0.0;
-            }
+        let it = &mut w.it;
+        let (mu, ml, ub, lb) = (&w.side.mu[..m], &w.side.ml[..m], &w.side.ub[..m], &w.side.lb[..m]);
+        let (z, rv, s_u, s_l) = (&it.z[..nz], &w.cond.rowv[nz..m], &it.s_u[..ng], &it.s_l[..ng]);
+        let (t_u, t_l, lam_u, lam_l) = (&mut it.t_u[..m], &mut it.t_l[..m], &mut it.lam_u[..m], &mut it.lam_l[..m]);
+        for i in 0..nz {
+            side(mu[i], ub[i] + 0.0 - z[i], floor, keep_lam, &mut t_u[i], &mut lam_u[i]);
+            side(ml[i], z[i] + 0.0 - lb[i], floor, keep_lam, &mut t_l[i], &mut lam_l[i]);
+        }
+        for j in 0..ng {
+            let i = nz + j;
+            side(mu[i], ub[i] + s_u[j] - rv[j], floor, keep_lam, &mut t_u[i], &mut lam_u[i]);
+            side(ml[i], rv[j] + s_l[j] - lb[i], floor, keep_lam, &mut t_l[i], &mut lam_l[i]);
         }
     }
 
@@ -1171,11 +1174,14 @@ impl<'a> QpSolverIn<'a> {
                 w_row[i] = wr;
             }
             w.lq.hc.copy_from_slice(hess(&w.qp, w.hreg, w.use_hreg));
-            for i in 0..nz {
-                w.lq.hc[i + i * nz] += w.cond.w_row[i];
+            // The diagonal (entries `i (nz + 1)`): the barrier weights, then the shift of the
+            // input block (iterators instead of indexing: no bounds checks, same additions).
+            for (h, wr) in w.lq.hc[..nz * nz].iter_mut().step_by(nz + 1).zip(&w.cond.w_row[..nz]) {
+                *h += *wr;
             }
-            for i in w.nx..nz {
-                w.lq.hc[i + i * nz] += w.lq.u_shift;
+            let u_shift = w.lq.u_shift;
+            for h in w.lq.hc[..nz * nz].iter_mut().step_by(nz + 1).skip(w.nx) {
+                *h += u_shift;
             }
             // `lq.pab` is the factorisation's scratch, free until the next factorisation.
             w.rows.syrk_diag(w.qp.cd, &w.cond.w_row[nz..], w.lq.hc, w.lq.pab);
