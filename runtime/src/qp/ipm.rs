@@ -876,15 +876,19 @@ impl<'a> QpSolverIn<'a> {
         self.st[0].it.z[..nx].copy_from_slice(self.x0);
         for k in 0..=n {
             let w = &mut self.st[k];
-            let nz = w.nz;
-            for j in 0..w.ng {
-                let (side, it) = (&w.side, &mut w.it);
-                it.s_l[j] = if side.sl_on[j] { it.s_l[j].max(WARM_FLOOR) } else { 0.0 };
-                it.s_u[j] = if side.su_on[j] { it.s_u[j].max(WARM_FLOOR) } else { 0.0 };
+            let (nz, ng, m) = (w.nz, w.ng, w.m);
+            // Slices bound to locals of their exact lengths (same operations as indexed).
+            let (side, it) = (&w.side, &mut w.it);
+            let (sl_on, su_on, l1, l2) = (&side.sl_on[..ng], &side.su_on[..ng], &side.l1[..ng], &side.l2[..ng]);
+            let (lam_l, lam_u) = (&it.lam_l[nz..m], &it.lam_u[nz..m]);
+            let (s_l, s_u, lam_sl, lam_su) = (&mut it.s_l[..ng], &mut it.s_u[..ng], &mut it.lam_sl[..ng], &mut it.lam_su[..ng]);
+            for j in 0..ng {
+                s_l[j] = if sl_on[j] { s_l[j].max(WARM_FLOOR) } else { 0.0 };
+                s_u[j] = if su_on[j] { s_u[j].max(WARM_FLOOR) } else { 0.0 };
                 // The slack-bound multipliers are not part of a solution: take them from the
                 // slack stationarity l1 + l2 s - lam - lam_s = 0.
-                it.lam_sl[j] = if side.sl_on[j] { (side.l1[j] + side.l2[j] * it.s_l[j] - it.lam_l[nz + j]).max(WARM_FLOOR) } else { 0.0 };
-                it.lam_su[j] = if side.su_on[j] { (side.l1[j] + side.l2[j] * it.s_u[j] - it.lam_u[nz + j]).max(WARM_FLOOR) } else { 0.0 };
+                lam_sl[j] = if sl_on[j] { (l1[j] + l2[j] * s_l[j] - lam_l[j]).max(WARM_FLOOR) } else { 0.0 };
+                lam_su[j] = if su_on[j] { (l1[j] + l2[j] * s_u[j] - lam_u[j]).max(WARM_FLOOR) } else { 0.0 };
             }
             // Kept multipliers: floored here, or raised by `raise_products` below.
             self.push_inside(k, WARM_FLOOR, Some(if product.is_some() { 0.0 } else { WARM_FLOOR }));
@@ -897,15 +901,20 @@ impl<'a> QpSolverIn<'a> {
     /// Raises the multipliers of the active sides so that every product `t lam` is at least
     /// `max(product, gamma * mu0)`, `mu0` the mean product of the point.
     fn raise_products(&mut self, product: f64, gamma: f64) {
+        // Slices bound to locals of their exact lengths; the sum's order is the indexed
+        // loops' (stage by stage, upper then lower side of each row).
         let (mut sum, mut cnt) = (0.0, 0usize);
         for w in self.st.iter() {
-            for i in 0..w.m {
-                if w.side.mu[i] != 0.0 {
-                    sum += w.it.t_u[i] * w.it.lam_u[i];
+            let m = w.m;
+            let (mu, ml, t_u, t_l) = (&w.side.mu[..m], &w.side.ml[..m], &w.it.t_u[..m], &w.it.t_l[..m]);
+            let (lam_u, lam_l) = (&w.it.lam_u[..m], &w.it.lam_l[..m]);
+            for i in 0..m {
+                if mu[i] != 0.0 {
+                    sum += t_u[i] * lam_u[i];
                     cnt += 1;
                 }
-                if w.side.ml[i] != 0.0 {
-                    sum += w.it.t_l[i] * w.it.lam_l[i];
+                if ml[i] != 0.0 {
+                    sum += t_l[i] * lam_l[i];
                     cnt += 1;
                 }
             }
@@ -915,12 +924,15 @@ impl<'a> QpSolverIn<'a> {
         }
         let low = product.max(gamma * sum / cnt as f64);
         for w in self.st.iter_mut() {
-            for i in 0..w.m {
-                if w.side.mu[i] != 0.0 {
-                    w.it.lam_u[i] = w.it.lam_u[i].max(low / w.it.t_u[i]);
+            let m = w.m;
+            let (mu, ml, t_u, t_l) = (&w.side.mu[..m], &w.side.ml[..m], &w.it.t_u[..m], &w.it.t_l[..m]);
+            let (lam_u, lam_l) = (&mut w.it.lam_u[..m], &mut w.it.lam_l[..m]);
+            for i in 0..m {
+                if mu[i] != 0.0 {
+                    lam_u[i] = lam_u[i].max(low / t_u[i]);
                 }
-                if w.side.ml[i] != 0.0 {
-                    w.it.lam_l[i] = w.it.lam_l[i].max(low / w.it.t_l[i]);
+                if ml[i] != 0.0 {
+                    lam_l[i] = lam_l[i].max(low / t_l[i]);
                 }
             }
         }
