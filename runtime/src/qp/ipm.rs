@@ -1014,25 +1014,33 @@ impl<'a> QpSolverIn<'a> {
                 // h^T y: constant parts -ub and lb.
                 hty += -lam_u[i] * ub[i] + lam_l[i] * lb[i] + 0.0;
             }
-            for i in nz..m {
-                let (su, sl) = (s_u[i - nz], s_l[i - nz]);
-                r_tu[i] = mu[i] * (rowv[i] - ub[i] - su + t_u[i]);
-                r_tl[i] = ml[i] * (lb[i] - sl - rowv[i] + t_l[i]);
-                ineq = ineq.max(la::abs(r_tu[i])).max(la::abs(r_tl[i]));
-                comp += mu[i] * t_u[i] * lam_u[i] + ml[i] * t_l[i] * lam_l[i];
-                ynorm = ynorm.max(lam_u[i]).max(lam_l[i]);
-                // h^T y: constant parts -ub and lb (x_0 is constant at stage 0).
-                let (cx, lamd) = if k == 0 {
-                    let j = i - nz;
-                    let mut cx0 = 0.0;
-                    for c in 0..nx {
-                        cx0 += cd[j + c * ng] * z[c];
-                    }
-                    (cx0, lam_u[i] - lam_l[i])
-                } else {
-                    (0.0, 0.0)
-                };
-                hty += -lam_u[i] * ub[i] + lam_l[i] * lb[i] + cx * lamd;
+            {
+                // General rows: every slice from row nz on, all of length m - nz (no bounds
+                // checks); the operations are those of the loop over i = nz + j.
+                let g = m - nz;
+                let (mu, ml, ub, lb) = (&mu[nz..m], &ml[nz..m], &ub[nz..m], &lb[nz..m]);
+                let (t_u, t_l, lam_u, lam_l) = (&t_u[nz..m], &t_l[nz..m], &lam_u[nz..m], &lam_l[nz..m]);
+                let (s_u, s_l, rv) = (&s_u[..g], &s_l[..g], &rowv[nz..m]);
+                let (r_tu, r_tl) = (&mut r_tu[nz..m], &mut r_tl[nz..m]);
+                for j in 0..g {
+                    let (su, sl) = (s_u[j], s_l[j]);
+                    r_tu[j] = mu[j] * (rv[j] - ub[j] - su + t_u[j]);
+                    r_tl[j] = ml[j] * (lb[j] - sl - rv[j] + t_l[j]);
+                    ineq = ineq.max(la::abs(r_tu[j])).max(la::abs(r_tl[j]));
+                    comp += mu[j] * t_u[j] * lam_u[j] + ml[j] * t_l[j] * lam_l[j];
+                    ynorm = ynorm.max(lam_u[j]).max(lam_l[j]);
+                    // h^T y: constant parts -ub and lb (x_0 is constant at stage 0).
+                    let (cx, lamd) = if k == 0 {
+                        let mut cx0 = 0.0;
+                        for c in 0..nx {
+                            cx0 += cd[j + c * ng] * z[c];
+                        }
+                        (cx0, lam_u[j] - lam_l[j])
+                    } else {
+                        (0.0, 0.0)
+                    };
+                    hty += -lam_u[j] * ub[j] + lam_l[j] * lb[j] + cx * lamd;
+                }
             }
             // Stationarity, first without the cost (G^T y) for the certificate.
             let q_row = &mut cond.q_row[..m];
@@ -1353,15 +1361,22 @@ impl<'a> QpSolverIn<'a> {
                 dlam_u[i] = (-c_u[i] - lam_u[i] * dtu) * inv_tu[i];
                 dlam_l[i] = (-c_l[i] - lam_l[i] * dtl) * inv_tl[i];
             }
-            for i in nz..m {
-                let v = rowv[i];
-                let (dsu, dsl) = (ds_u[i - nz], ds_l[i - nz]);
-                let dtu = mu[i] * (-r_tu[i] - v + dsu);
-                let dtl = ml[i] * (-r_tl[i] + v + dsl);
-                dt_u[i] = dtu;
-                dt_l[i] = dtl;
-                dlam_u[i] = (-c_u[i] - lam_u[i] * dtu) * inv_tu[i];
-                dlam_l[i] = (-c_l[i] - lam_l[i] * dtl) * inv_tl[i];
+            // General rows: every slice from row nz on, all of length m - nz (no bounds checks).
+            let g = m - nz;
+            let (mu, ml, r_tu, r_tl) = (&mu[nz..m], &ml[nz..m], &r_tu[nz..m], &r_tl[nz..m]);
+            let (c_u, c_l, lam_u, lam_l) = (&c_u[nz..m], &c_l[nz..m], &lam_u[nz..m], &lam_l[nz..m]);
+            let (inv_tu, inv_tl, ds_u, ds_l, rv) = (&inv_tu[nz..m], &inv_tl[nz..m], &ds_u[..g], &ds_l[..g], &rowv[nz..m]);
+            let (dt_u, dt_l) = (&mut dt_u[nz..m], &mut dt_l[nz..m]);
+            let (dlam_u, dlam_l) = (&mut dlam_u[nz..m], &mut dlam_l[nz..m]);
+            for j in 0..g {
+                let v = rv[j];
+                let (dsu, dsl) = (ds_u[j], ds_l[j]);
+                let dtu = mu[j] * (-r_tu[j] - v + dsu);
+                let dtl = ml[j] * (-r_tl[j] + v + dsl);
+                dt_u[j] = dtu;
+                dt_l[j] = dtl;
+                dlam_u[j] = (-c_u[j] - lam_u[j] * dtu) * inv_tu[j];
+                dlam_l[j] = (-c_l[j] - lam_l[j] * dtl) * inv_tl[j];
             }
         }
     }
