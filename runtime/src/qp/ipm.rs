@@ -1403,11 +1403,14 @@ impl<'a> QpSolverIn<'a> {
             // e_z = r_z + H dz + [A B]^T dpi_k - [dpi_{k-1}; 0] + rows^T dlam.
             // Accumulated in place in `r_z` (which the defect replaces anyway): no copies.
             la::gemv_n(nz, nz, 1.0, hess(&w.qp, w.hreg, w.use_hreg), w.step.z, 1.0, w.res.r_z);
-            for i in w.nx..nz {
-                w.res.r_z[i] += w.lq.u_shift * w.step.z[i];
-            }
-            for i in 0..nz {
-                w.res.r_z[i] += w.cond.q_row[i];
+            {
+                let (r_z, dz, q_row, u_shift) = (&mut w.res.r_z[..nz], &w.step.z[..nz], &w.cond.q_row[..nz], w.lq.u_shift);
+                for (r, d) in r_z[w.nx..].iter_mut().zip(&dz[w.nx..]) {
+                    *r += u_shift * d;
+                }
+                for (r, q) in r_z.iter_mut().zip(q_row) {
+                    *r += q;
+                }
             }
             w.rows.mul_t_add(w.qp.cd, &w.cond.q_row[nz..], w.res.r_z);
             if k < n {
@@ -1556,24 +1559,20 @@ impl<'a> QpSolverIn<'a> {
             let first = if k == 0 { nx } else { 0 };
             axpy(&mut w.it.z[first..], &w.step.z[first..]);
             axpy(&mut w.it.pi, &w.step.pi);
-            axpy(&mut w.it.t_u, &w.step.t_u);
-            axpy(&mut w.it.t_l, &w.step.t_l);
             axpy(&mut w.it.lam_u, &w.step.lam_u);
             axpy(&mut w.it.lam_l, &w.step.lam_l);
             axpy(&mut w.it.s_u, &w.step.s_u);
             axpy(&mut w.it.s_l, &w.step.s_l);
             axpy(&mut w.it.lam_su, &w.step.lam_su);
             axpy(&mut w.it.lam_sl, &w.step.lam_sl);
-            // Masked sides keep t = 1 so their divisions stay harmless.
+            // The slacks of the sides, in the same pass: masked sides keep t = 1 so their
+            // divisions stay harmless.
             let m = w.m;
             let (mu, ml, t_u, t_l) = (&w.side.mu[..m], &w.side.ml[..m], &mut w.it.t_u[..m], &mut w.it.t_l[..m]);
+            let (dt_u, dt_l) = (&w.step.t_u[..m], &w.step.t_l[..m]);
             for i in 0..m {
-                if mu[i] == 0.0 {
-                    t_u[i] = 1.0;
-                }
-                if ml[i] == 0.0 {
-                    t_l[i] = 1.0;
-                }
+                t_u[i] = if mu[i] == 0.0 { 1.0 } else { t_u[i] + alpha * dt_u[i] };
+                t_l[i] = if ml[i] == 0.0 { 1.0 } else { t_l[i] + alpha * dt_l[i] };
             }
         }
     }
