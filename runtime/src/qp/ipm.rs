@@ -680,13 +680,11 @@ impl<'a> QpSolverIn<'a> {
             }
             let alpha = if self.ncomp == 0 {
                 // No inequalities: one Newton step solves the equality-constrained QP.
-                self.comp_rhs(0.0, false);
-                self.newton_step();
+                self.newton_step(Some((0.0, false)));
                 1.0
             } else {
                 // Predictor (affine scaling) direction.
-                self.comp_rhs(0.0, false);
-                self.newton_step();
+                self.newton_step(Some((0.0, false)));
                 let a_aff = self.step_length(1.0);
                 let mu_aff = self.mu_after(a_aff);
                 let sigma = {
@@ -704,16 +702,14 @@ impl<'a> QpSolverIn<'a> {
                     // reaches the boundary before the residuals vanish and the steps collapse.
                     target = target.max(LAG_HOLD * r.mu);
                 }
-                self.comp_rhs(target, true);
-                self.newton_step();
+                self.newton_step(Some((target, true)));
                 self.refine_all(r.stat, refine_passes);
                 let mut a = self.step_length(TAU);
                 if a < CORRECTOR_GUARD * a_aff {
                     // The second-order term hurt (it can near the solution): take the centred
                     // Newton direction without it (`refine` overwrote the residuals).
                     self.residuals();
-                    self.comp_rhs(target, false);
-                    self.newton_step();
+                    self.newton_step(Some((target, false)));
                     self.refine_all(r.stat, refine_passes);
                     a = self.step_length(TAU);
                 }
@@ -768,30 +764,29 @@ impl<'a> QpSolverIn<'a> {
             }
             let s = &w.qp;
             let side = &mut w.side;
-            let mut set = |i: usize, lo: f64, hi: f64, on: bool| {
+            // `hard`: a pair of sides with lower > upper makes the QP infeasible (soft rows
+            // may cross: their slacks absorb it).
+            let mut set = |i: usize, lo: f64, hi: f64, on: bool, hard: bool| {
                 let lo_on = on && lo != f64::NEG_INFINITY;
                 let hi_on = on && hi != f64::INFINITY;
                 side.ml[i] = if lo_on { 1.0 } else { 0.0 };
                 side.mu[i] = if hi_on { 1.0 } else { 0.0 };
                 side.lb[i] = if lo_on { lo } else { 0.0 };
                 side.ub[i] = if hi_on { hi } else { 0.0 };
+                if hard && lo_on && hi_on && lo > hi {
+                    crossed = true;
+                }
                 usize::from(lo_on) + usize::from(hi_on)
             };
             for i in 0..nx {
                 // Bounds on x_0 are ignored: x_0 is fixed.
-                ncomp += set(i, s.lbx[i], s.ubx[i], k > 0);
+                ncomp += set(i, s.lbx[i], s.ubx[i], k > 0, true);
             }
             for i in 0..nu {
-                ncomp += set(nx + i, s.lbu[i], s.ubu[i], true);
+                ncomp += set(nx + i, s.lbu[i], s.ubu[i], true, true);
             }
             for i in 0..ng {
-                ncomp += set(nz + i, s.lg[i], s.ug[i], true);
-            }
-            for i in 0..nz + ng {
-                let soft = i >= nz && s.soft[i - nz].is_some();
-                if !soft && side.ml[i] != 0.0 && side.mu[i] != 0.0 && side.lb[i] > side.ub[i] {
-                    crossed = true;
-                }
+                ncomp += set(nz + i, s.lg[i], s.ug[i], true, s.soft[i].is_none());
             }
             for i in 0..ng {
                 match s.soft[i] {
@@ -811,20 +806,23 @@ impl<'a> QpSolverIn<'a> {
                 }
                 ncomp += usize::from(side.sl_on[i]) + usize::from(side.su_on[i]);
             }
-            let list = |on: &mut [usize], flags: &mut dyn Iterator<Item = bool>| {
+            // Index lists (monomorphic loops: no call per entry). `on` is as long as `flags`.
+            fn list<T: Copy>(on: &mut [usize], flags: &[T], is_on: impl Fn(T) -> bool) -> usize {
                 let mut n = 0;
-                for (i, f) in flags.enumerate() {
-                    if f {
-                        on[n] = i;
+                for (i, &f) in flags.iter().enumerate() {
+                    if is_on(f) {
+                        if let Some(slot) = on.get_mut(n) {
+                            *slot = i;
+                        }
                         n += 1;
                     }
                 }
                 n
-            };
-            side.n_on_u = list(side.on_u, &mut side.mu.iter().map(|v| *v != 0.0));
-            side.n_on_l = list(side.on_l, &mut side.ml.iter().map(|v| *v != 0.0));
-            side.n_on_su = list(side.on_su, &mut side.su_on.iter().copied());
-            side.n_on_sl = list(side.on_sl, &mut side.sl_on.iter().copied());
+            }
+            side.n_on_u = list(side.on_u, side.mu, |v: f64| v != 0.0);
+            side.n_on_l = list(side.on_l, side.ml, |v: f64| v != 0.0);
+            side.n_on_su = list(side.on_su, side.su_on, |f: bool| f);
+            side.n_on_sl = list(side.on_sl, side.sl_on, |f: bool| f);
         }
         self.ncomp = ncomp;
         self.cost_scale = 1.0 + gmax;
@@ -878,15 +876,19 @@ impl<'a> QpSolverIn<'a> {
         self.st[0].it.z[..nx].copy_from_slice(self.x0);
         for k in 0..=n {
             let w = &mut self.st[k];
-            let nz = w.nz;
-            for j in 0..w.ng {
-                let (side, it) = (&w.side, &mut w.it);
-                it.s_l[j] = if side.sl_on[j] { it.s_l[j].max(WARM_FLOOR) } else { 0.0 };
-                it.s_u[j] = if side.su_on[j] { it.s_u[j].max(WARM_FLOOR) } else { 0.0 };
+            let (nz, ng, m) = (w.nz, w.ng, w.m);
+            // Slices bound to locals of their exact lengths (same operations as indexed).
+            let (side, it) = (&w.side, &mut w.it);
+            let (sl_on, su_on, l1, l2) = (&side.sl_on[..ng], &side.su_on[..ng], &side.l1[..ng], &side.l2[..ng]);
+            let (lam_l, lam_u) = (&it.lam_l[nz..m], &it.lam_u[nz..m]);
+            let (s_l, s_u, lam_sl, lam_su) = (&mut it.s_l[..ng], &mut it.s_u[..ng], &mut it.lam_sl[..ng], &mut it.lam_su[..ng]);
+            for j in 0..ng {
+                s_l[j] = if sl_on[j] { s_l[j].max(WARM_FLOOR) } else { 0.0 };
+                s_u[j] = if su_on[j] { s_u[j].max(WARM_FLOOR) } else { 0.0 };
                 // The slack-bound multipliers are not part of a solution: take them from the
                 // slack stationarity l1 + l2 s - lam - lam_s = 0.
-                it.lam_sl[j] = if side.sl_on[j] { (side.l1[j] + side.l2[j] * it.s_l[j] - it.lam_l[nz + j]).max(WARM_FLOOR) } else { 0.0 };
-                it.lam_su[j] = if side.su_on[j] { (side.l1[j] + side.l2[j] * it.s_u[j] - it.lam_u[nz + j]).max(WARM_FLOOR) } else { 0.0 };
+                lam_sl[j] = if sl_on[j] { (l1[j] + l2[j] * s_l[j] - lam_l[j]).max(WARM_FLOOR) } else { 0.0 };
+                lam_su[j] = if su_on[j] { (l1[j] + l2[j] * s_u[j] - lam_u[j]).max(WARM_FLOOR) } else { 0.0 };
             }
             // Kept multipliers: floored here, or raised by `raise_products` below.
             self.push_inside(k, WARM_FLOOR, Some(if product.is_some() { 0.0 } else { WARM_FLOOR }));
@@ -899,15 +901,20 @@ impl<'a> QpSolverIn<'a> {
     /// Raises the multipliers of the active sides so that every product `t lam` is at least
     /// `max(product, gamma * mu0)`, `mu0` the mean product of the point.
     fn raise_products(&mut self, product: f64, gamma: f64) {
+        // Slices bound to locals of their exact lengths; the sum's order is the indexed
+        // loops' (stage by stage, upper then lower side of each row).
         let (mut sum, mut cnt) = (0.0, 0usize);
         for w in self.st.iter() {
-            for i in 0..w.m {
-                if w.side.mu[i] != 0.0 {
-                    sum += w.it.t_u[i] * w.it.lam_u[i];
+            let m = w.m;
+            let (mu, ml, t_u, t_l) = (&w.side.mu[..m], &w.side.ml[..m], &w.it.t_u[..m], &w.it.t_l[..m]);
+            let (lam_u, lam_l) = (&w.it.lam_u[..m], &w.it.lam_l[..m]);
+            for i in 0..m {
+                if mu[i] != 0.0 {
+                    sum += t_u[i] * lam_u[i];
                     cnt += 1;
                 }
-                if w.side.ml[i] != 0.0 {
-                    sum += w.it.t_l[i] * w.it.lam_l[i];
+                if ml[i] != 0.0 {
+                    sum += t_l[i] * lam_l[i];
                     cnt += 1;
                 }
             }
@@ -917,12 +924,15 @@ impl<'a> QpSolverIn<'a> {
         }
         let low = product.max(gamma * sum / cnt as f64);
         for w in self.st.iter_mut() {
-            for i in 0..w.m {
-                if w.side.mu[i] != 0.0 {
-                    w.it.lam_u[i] = w.it.lam_u[i].max(low / w.it.t_u[i]);
+            let m = w.m;
+            let (mu, ml, t_u, t_l) = (&w.side.mu[..m], &w.side.ml[..m], &w.it.t_u[..m], &w.it.t_l[..m]);
+            let (lam_u, lam_l) = (&mut w.it.lam_u[..m], &mut w.it.lam_l[..m]);
+            for i in 0..m {
+                if mu[i] != 0.0 {
+                    lam_u[i] = lam_u[i].max(low / t_u[i]);
                 }
-                if w.side.ml[i] != 0.0 {
-                    w.it.lam_l[i] = w.it.lam_l[i].max(low / w.it.t_l[i]);
+                if ml[i] != 0.0 {
+                    lam_l[i] = lam_l[i].max(low / t_l[i]);
                 }
             }
         }
@@ -932,32 +942,36 @@ impl<'a> QpSolverIn<'a> {
     /// cold start (`keep_lam` None), or on a warm start kept and floored at `keep_lam`; masked
     /// sides get `t = 1`, `lam = 0`.
     fn push_inside(&mut self, k: usize, floor: f64, keep_lam: Option<f64>) {
-        let w = &mut self.st[k];
-        let nz = w.nz;
-        w.cond.rowv[..nz].copy_from_slice(&w.it.z);
+        #[inline(always)]
+        fn side(on: f64, dist: f64, floor: f64, keep_lam: Option<f64>, t: &mut f64, lam: &mut f64) {
+            if on != 0.0 {
+                *t = dist.max(floor);
+                *lam = match keep_lam {
+                    Some(f) => lam.max(f),
+                    None => floor,
+                };
+            } else {
+                *t = 1.0;
+                *lam = 0.0;
+            }
+        }
+        let Some(w) = self.st.get_mut(k) else { return };
+        let (nz, ng, m) = (w.nz, w.ng, w.m);
+        // Box rows are `z` itself (no slack: `+ 0.0` kept, as in the one-loop form); only the
+        // general rows are formed. Slices bound to locals of their exact lengths.
         w.rows.mul(w.qp.cd, w.it.z, &mut w.cond.rowv[nz..]);
-        for i in 0..w.m {
-            let (su, sl) = if i >= nz { (w.it.s_u[i - nz], w.it.s_l[i - nz]) } else { (0.0, 0.0) };
-            if w.side.mu[i] != 0.0 {
-                w.it.t_u[i] = (w.side.ub[i] + su - w.cond.rowv[i]).max(floor);
-                w.it.lam_u[i] = match keep_lam {
-                    Some(f) => w.it.lam_u[i].max(f),
-                    None => floor,
-                };
-            } else {
-                w.it.t_u[i] = 1.0;
-                w.it.lam_u[i] = 0.0;
-            }
-            if w.side.ml[i] != 0.0 {
-                w.it.t_l[i] = (w.cond.rowv[i] + sl - w.side.lb[i]).max(floor);
-                w.it.lam_l[i] = match keep_lam {
-                    Some(f) => w.it.lam_l[i].max(f),
-                    None => floor,
-                };
-            } else {
-                w.it.t_l[i] = 1.0;
-                w.it.lam_l[i] = 0.0;
-            }
+        let it = &mut w.it;
+        let (mu, ml, ub, lb) = (&w.side.mu[..m], &w.side.ml[..m], &w.side.ub[..m], &w.side.lb[..m]);
+        let (z, rv, s_u, s_l) = (&it.z[..nz], &w.cond.rowv[nz..m], &it.s_u[..ng], &it.s_l[..ng]);
+        let (t_u, t_l, lam_u, lam_l) = (&mut it.t_u[..m], &mut it.t_l[..m], &mut it.lam_u[..m], &mut it.lam_l[..m]);
+        for i in 0..nz {
+            side(mu[i], ub[i] + 0.0 - z[i], floor, keep_lam, &mut t_u[i], &mut lam_u[i]);
+            side(ml[i], z[i] + 0.0 - lb[i], floor, keep_lam, &mut t_l[i], &mut lam_l[i]);
+        }
+        for j in 0..ng {
+            let i = nz + j;
+            side(mu[i], ub[i] + s_u[j] - rv[j], floor, keep_lam, &mut t_u[i], &mut lam_u[i]);
+            side(ml[i], rv[j] + s_l[j] - lb[i], floor, keep_lam, &mut t_l[i], &mut lam_l[i]);
         }
     }
 
@@ -1000,25 +1014,33 @@ impl<'a> QpSolverIn<'a> {
                 // h^T y: constant parts -ub and lb.
                 hty += -lam_u[i] * ub[i] + lam_l[i] * lb[i] + 0.0;
             }
-            for i in nz..m {
-                let (su, sl) = (s_u[i - nz], s_l[i - nz]);
-                r_tu[i] = mu[i] * (rowv[i] - ub[i] - su + t_u[i]);
-                r_tl[i] = ml[i] * (lb[i] - sl - rowv[i] + t_l[i]);
-                ineq = ineq.max(la::abs(r_tu[i])).max(la::abs(r_tl[i]));
-                comp += mu[i] * t_u[i] * lam_u[i] + ml[i] * t_l[i] * lam_l[i];
-                ynorm = ynorm.max(lam_u[i]).max(lam_l[i]);
-                // h^T y: constant parts -ub and lb (x_0 is constant at stage 0).
-                let (cx, lamd) = if k == 0 {
-                    let j = i - nz;
-                    let mut cx0 = 0.0;
-                    for c in 0..nx {
-                        cx0 += cd[j + c * ng] * z[c];
-                    }
-                    (cx0, lam_u[i] - lam_l[i])
-                } else {
-                    (0.0, 0.0)
-                };
-                hty += -lam_u[i] * ub[i] + lam_l[i] * lb[i] + cx * lamd;
+            {
+                // General rows: every slice from row nz on, all of length m - nz (no bounds
+                // checks); the operations are those of the loop over i = nz + j.
+                let g = m - nz;
+                let (mu, ml, ub, lb) = (&mu[nz..m], &ml[nz..m], &ub[nz..m], &lb[nz..m]);
+                let (t_u, t_l, lam_u, lam_l) = (&t_u[nz..m], &t_l[nz..m], &lam_u[nz..m], &lam_l[nz..m]);
+                let (s_u, s_l, rv) = (&s_u[..g], &s_l[..g], &rowv[nz..m]);
+                let (r_tu, r_tl) = (&mut r_tu[nz..m], &mut r_tl[nz..m]);
+                for j in 0..g {
+                    let (su, sl) = (s_u[j], s_l[j]);
+                    r_tu[j] = mu[j] * (rv[j] - ub[j] - su + t_u[j]);
+                    r_tl[j] = ml[j] * (lb[j] - sl - rv[j] + t_l[j]);
+                    ineq = ineq.max(la::abs(r_tu[j])).max(la::abs(r_tl[j]));
+                    comp += mu[j] * t_u[j] * lam_u[j] + ml[j] * t_l[j] * lam_l[j];
+                    ynorm = ynorm.max(lam_u[j]).max(lam_l[j]);
+                    // h^T y: constant parts -ub and lb (x_0 is constant at stage 0).
+                    let (cx, lamd) = if k == 0 {
+                        let mut cx0 = 0.0;
+                        for c in 0..nx {
+                            cx0 += cd[j + c * ng] * z[c];
+                        }
+                        (cx0, lam_u[j] - lam_l[j])
+                    } else {
+                        (0.0, 0.0)
+                    };
+                    hty += -lam_u[j] * ub[j] + lam_l[j] * lb[j] + cx * lamd;
+                }
             }
             // Stationarity, first without the cost (G^T y) for the certificate.
             let q_row = &mut cond.q_row[..m];
@@ -1172,64 +1194,84 @@ impl<'a> QpSolverIn<'a> {
                 w_row[i] = wr;
             }
             w.lq.hc.copy_from_slice(hess(&w.qp, w.hreg, w.use_hreg));
-            for i in 0..nz {
-                w.lq.hc[i + i * nz] += w.cond.w_row[i];
+            // The diagonal (entries `i (nz + 1)`): the barrier weights, then the shift of the
+            // input block (iterators instead of indexing: no bounds checks, same additions).
+            for (h, wr) in w.lq.hc[..nz * nz].iter_mut().step_by(nz + 1).zip(&w.cond.w_row[..nz]) {
+                *h += *wr;
             }
-            for i in w.nx..nz {
-                w.lq.hc[i + i * nz] += w.lq.u_shift;
+            let u_shift = w.lq.u_shift;
+            for h in w.lq.hc[..nz * nz].iter_mut().step_by(nz + 1).skip(w.nx) {
+                *h += u_shift;
             }
             // `lq.pab` is the factorisation's scratch, free until the next factorisation.
             w.rows.syrk_diag(w.qp.cd, &w.cond.w_row[nz..], w.lq.hc, w.lq.pab);
         }
     }
 
-    /// Complementarity right-hand sides: `t lam - target` (predictor: target 0), plus
-    /// `dt dlam` of the predictor step when `corrector`.
-    fn comp_rhs(&mut self, target: f64, corrector: bool) {
-        for w in self.st.iter_mut() {
-            let (m, ng) = (w.m, w.ng);
-            let (it, st, side, res) = (&w.it, &w.step, &w.side, &mut w.res);
-            let (t_u, t_l, lam_u, lam_l) = (&it.t_u[..m], &it.t_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
-            let (dt_u, dt_l, dlam_u, dlam_l) = (&st.t_u[..m], &st.t_l[..m], &st.lam_u[..m], &st.lam_l[..m]);
-            let (mu, ml, c_u, c_l) = (&side.mu[..m], &side.ml[..m], &mut res.c_u[..m], &mut res.c_l[..m]);
-            for i in 0..m {
-                let (mut cu, mut cl) = (t_u[i] * lam_u[i] - target, t_l[i] * lam_l[i] - target);
-                if corrector {
-                    cu += dt_u[i] * dlam_u[i];
-                    cl += dt_l[i] * dlam_l[i];
-                }
-                c_u[i] = mu[i] * cu;
-                c_l[i] = ml[i] * cl;
+    /// Complementarity right-hand sides of one stage: `t lam - target` (predictor: target 0),
+    /// plus `dt dlam` of the predictor step when `CORR`, and in the same pass the condensed
+    /// rows `q` of [`newton_step`](Self::newton_step) (each entry's operations and their
+    /// order are those of two separate loops: the right-hand sides, then `q`).
+    #[inline(always)]
+    fn comp_rhs_stage<const CORR: bool>(w: &mut StageWork<'_>, target: f64) {
+        let (m, ng) = (w.m, w.ng);
+        let (it, st, side, res, cond) = (&w.it, &w.step, &w.side, &mut w.res, &mut w.cond);
+        let (t_u, t_l, lam_u, lam_l) = (&it.t_u[..m], &it.t_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
+        let (dt_u, dt_l, dlam_u, dlam_l) = (&st.t_u[..m], &st.t_l[..m], &st.lam_u[..m], &st.lam_l[..m]);
+        let (mu, ml, c_u, c_l) = (&side.mu[..m], &side.ml[..m], &mut res.c_u[..m], &mut res.c_l[..m]);
+        let (r_tu, r_tl, inv_tu, inv_tl) = (&res.r_tu[..m], &res.r_tl[..m], &cond.inv_tu[..m], &cond.inv_tl[..m]);
+        let q_row = &mut cond.q_row[..m];
+        for i in 0..m {
+            let (mut cu, mut cl) = (t_u[i] * lam_u[i] - target, t_l[i] * lam_l[i] - target);
+            if CORR {
+                cu += dt_u[i] * dlam_u[i];
+                cl += dt_l[i] * dlam_l[i];
             }
-            let (s_u, s_l, lam_su, lam_sl) = (&it.s_u[..ng], &it.s_l[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
-            let (ds_u, ds_l, dlam_su, dlam_sl) = (&st.s_u[..ng], &st.s_l[..ng], &st.lam_su[..ng], &st.lam_sl[..ng]);
-            let (su_on, sl_on, c_su, c_sl) = (&side.su_on[..ng], &side.sl_on[..ng], &mut res.c_su[..ng], &mut res.c_sl[..ng]);
-            for j in 0..ng {
-                let (mut cu, mut cl) = (s_u[j] * lam_su[j] - target, s_l[j] * lam_sl[j] - target);
-                if corrector {
-                    cu += ds_u[j] * dlam_su[j];
-                    cl += ds_l[j] * dlam_sl[j];
-                }
-                c_su[j] = if su_on[j] { cu } else { 0.0 };
-                c_sl[j] = if sl_on[j] { cl } else { 0.0 };
+            let (cu, cl) = (mu[i] * cu, ml[i] * cl);
+            c_u[i] = cu;
+            c_l[i] = cl;
+            let qu = (lam_u[i] * r_tu[i] - cu) * inv_tu[i];
+            let ql = (lam_l[i] * r_tl[i] - cl) * inv_tl[i];
+            q_row[i] = qu - ql;
+        }
+        let (s_u, s_l, lam_su, lam_sl) = (&it.s_u[..ng], &it.s_l[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
+        let (ds_u, ds_l, dlam_su, dlam_sl) = (&st.s_u[..ng], &st.s_l[..ng], &st.lam_su[..ng], &st.lam_sl[..ng]);
+        let (su_on, sl_on, c_su, c_sl) = (&side.su_on[..ng], &side.sl_on[..ng], &mut res.c_su[..ng], &mut res.c_sl[..ng]);
+        for j in 0..ng {
+            let (mut cu, mut cl) = (s_u[j] * lam_su[j] - target, s_l[j] * lam_sl[j] - target);
+            if CORR {
+                cu += ds_u[j] * dlam_su[j];
+                cl += ds_l[j] * dlam_sl[j];
             }
+            c_su[j] = if su_on[j] { cu } else { 0.0 };
+            c_sl[j] = if sl_on[j] { cl } else { 0.0 };
         }
     }
 
     /// Condensed gradient, Riccati vector pass, recovery of the eliminated step components.
-    fn newton_step(&mut self) {
+    ///
+    /// `rhs = Some((target, corrector))` first forms the complementarity right-hand sides
+    /// (`t lam - target`, plus `dt dlam` of the predictor step when `corrector`) in the same
+    /// pass; `None` (refinement) uses those in `res`.
+    fn newton_step(&mut self, rhs: Option<(f64, bool)>) {
         for w in self.st.iter_mut() {
-            let (ng, nz, m) = (w.ng, w.nz, w.m);
-            let (it, res, cond, side) = (&w.it, &w.res, &mut w.cond, &w.side);
-            {
-                let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[..m], &it.lam_l[..m], &res.r_tu[..m], &res.r_tl[..m]);
-                let (c_u, c_l, inv_tu, inv_tl) = (&res.c_u[..m], &res.c_l[..m], &cond.inv_tu[..m], &cond.inv_tl[..m]);
-                for (i, q) in cond.q_row[..m].iter_mut().enumerate() {
-                    let qu = (lam_u[i] * r_tu[i] - c_u[i]) * inv_tu[i];
-                    let ql = (lam_l[i] * r_tl[i] - c_l[i]) * inv_tl[i];
-                    *q = qu - ql;
+            match rhs {
+                Some((target, false)) => Self::comp_rhs_stage::<false>(w, target),
+                Some((target, true)) => Self::comp_rhs_stage::<true>(w, target),
+                None => {
+                    let m = w.m;
+                    let (it, res, cond) = (&w.it, &w.res, &mut w.cond);
+                    let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[..m], &it.lam_l[..m], &res.r_tu[..m], &res.r_tl[..m]);
+                    let (c_u, c_l, inv_tu, inv_tl) = (&res.c_u[..m], &res.c_l[..m], &cond.inv_tu[..m], &cond.inv_tl[..m]);
+                    for (i, q) in cond.q_row[..m].iter_mut().enumerate() {
+                        let qu = (lam_u[i] * r_tu[i] - c_u[i]) * inv_tu[i];
+                        let ql = (lam_l[i] * r_tl[i] - c_l[i]) * inv_tl[i];
+                        *q = qu - ql;
+                    }
                 }
             }
+            let (ng, nz, m) = (w.ng, w.nz, w.m);
+            let (it, res, cond, side) = (&w.it, &w.res, &mut w.cond, &w.side);
             {
                 let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[nz..m], &it.lam_l[nz..m], &res.r_tu[nz..m], &res.r_tl[nz..m]);
                 let (c_u, c_l, inv_tu, inv_tl) = (&res.c_u[nz..m], &res.c_l[nz..m], &cond.inv_tu[nz..m], &cond.inv_tl[nz..m]);
@@ -1319,15 +1361,22 @@ impl<'a> QpSolverIn<'a> {
                 dlam_u[i] = (-c_u[i] - lam_u[i] * dtu) * inv_tu[i];
                 dlam_l[i] = (-c_l[i] - lam_l[i] * dtl) * inv_tl[i];
             }
-            for i in nz..m {
-                let v = rowv[i];
-                let (dsu, dsl) = (ds_u[i - nz], ds_l[i - nz]);
-                let dtu = mu[i] * (-r_tu[i] - v + dsu);
-                let dtl = ml[i] * (-r_tl[i] + v + dsl);
-                dt_u[i] = dtu;
-                dt_l[i] = dtl;
-                dlam_u[i] = (-c_u[i] - lam_u[i] * dtu) * inv_tu[i];
-                dlam_l[i] = (-c_l[i] - lam_l[i] * dtl) * inv_tl[i];
+            // General rows: every slice from row nz on, all of length m - nz (no bounds checks).
+            let g = m - nz;
+            let (mu, ml, r_tu, r_tl) = (&mu[nz..m], &ml[nz..m], &r_tu[nz..m], &r_tl[nz..m]);
+            let (c_u, c_l, lam_u, lam_l) = (&c_u[nz..m], &c_l[nz..m], &lam_u[nz..m], &lam_l[nz..m]);
+            let (inv_tu, inv_tl, ds_u, ds_l, rv) = (&inv_tu[nz..m], &inv_tl[nz..m], &ds_u[..g], &ds_l[..g], &rowv[nz..m]);
+            let (dt_u, dt_l) = (&mut dt_u[nz..m], &mut dt_l[nz..m]);
+            let (dlam_u, dlam_l) = (&mut dlam_u[nz..m], &mut dlam_l[nz..m]);
+            for j in 0..g {
+                let v = rv[j];
+                let (dsu, dsl) = (ds_u[j], ds_l[j]);
+                let dtu = mu[j] * (-r_tu[j] - v + dsu);
+                let dtl = ml[j] * (-r_tl[j] + v + dsl);
+                dt_u[j] = dtu;
+                dt_l[j] = dtl;
+                dlam_u[j] = (-c_u[j] - lam_u[j] * dtu) * inv_tu[j];
+                dlam_l[j] = (-c_l[j] - lam_l[j] * dtl) * inv_tl[j];
             }
         }
     }
@@ -1354,11 +1403,14 @@ impl<'a> QpSolverIn<'a> {
             // e_z = r_z + H dz + [A B]^T dpi_k - [dpi_{k-1}; 0] + rows^T dlam.
             // Accumulated in place in `r_z` (which the defect replaces anyway): no copies.
             la::gemv_n(nz, nz, 1.0, hess(&w.qp, w.hreg, w.use_hreg), w.step.z, 1.0, w.res.r_z);
-            for i in w.nx..nz {
-                w.res.r_z[i] += w.lq.u_shift * w.step.z[i];
-            }
-            for i in 0..nz {
-                w.res.r_z[i] += w.cond.q_row[i];
+            {
+                let (r_z, dz, q_row, u_shift) = (&mut w.res.r_z[..nz], &w.step.z[..nz], &w.cond.q_row[..nz], w.lq.u_shift);
+                for (r, d) in r_z[w.nx..].iter_mut().zip(&dz[w.nx..]) {
+                    *r += u_shift * d;
+                }
+                for (r, q) in r_z.iter_mut().zip(q_row) {
+                    *r += q;
+                }
             }
             w.rows.mul_t_add(w.qp.cd, &w.cond.q_row[nz..], w.res.r_z);
             if k < n {
@@ -1400,7 +1452,7 @@ impl<'a> QpSolverIn<'a> {
         for w in self.st.iter_mut() {
             w.bk.copy_from(&w.step);
         }
-        self.newton_step();
+        self.newton_step(None);
         for w in self.st.iter_mut() {
             w.step.add(&w.bk);
         }
@@ -1507,24 +1559,20 @@ impl<'a> QpSolverIn<'a> {
             let first = if k == 0 { nx } else { 0 };
             axpy(&mut w.it.z[first..], &w.step.z[first..]);
             axpy(&mut w.it.pi, &w.step.pi);
-            axpy(&mut w.it.t_u, &w.step.t_u);
-            axpy(&mut w.it.t_l, &w.step.t_l);
             axpy(&mut w.it.lam_u, &w.step.lam_u);
             axpy(&mut w.it.lam_l, &w.step.lam_l);
             axpy(&mut w.it.s_u, &w.step.s_u);
             axpy(&mut w.it.s_l, &w.step.s_l);
             axpy(&mut w.it.lam_su, &w.step.lam_su);
             axpy(&mut w.it.lam_sl, &w.step.lam_sl);
-            // Masked sides keep t = 1 so their divisions stay harmless.
+            // The slacks of the sides, in the same pass: masked sides keep t = 1 so their
+            // divisions stay harmless.
             let m = w.m;
             let (mu, ml, t_u, t_l) = (&w.side.mu[..m], &w.side.ml[..m], &mut w.it.t_u[..m], &mut w.it.t_l[..m]);
+            let (dt_u, dt_l) = (&w.step.t_u[..m], &w.step.t_l[..m]);
             for i in 0..m {
-                if mu[i] == 0.0 {
-                    t_u[i] = 1.0;
-                }
-                if ml[i] == 0.0 {
-                    t_l[i] = 1.0;
-                }
+                t_u[i] = if mu[i] == 0.0 { 1.0 } else { t_u[i] + alpha * dt_u[i] };
+                t_l[i] = if ml[i] == 0.0 { 1.0 } else { t_l[i] + alpha * dt_l[i] };
             }
         }
     }
