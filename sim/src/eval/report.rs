@@ -243,6 +243,22 @@ fn per_entry_table(methods: &BTreeMap<String, MethodSummary>) -> String {
     s
 }
 
+/// The encounter types that occurred in `v` (the [`PER_ENCOUNTER_KEY`] metric): (type, its
+/// entry, number of encounters > 0).
+fn encounters_of(v: &MethodSummary) -> impl Iterator<Item = (&'static str, &Value, u64)> {
+    let pe = v.get(PER_ENCOUNTER_KEY);
+    ENCOUNTER_TYPES.iter().filter_map(move |kind| {
+        let e = &pe?[*kind];
+        let n = e["encounters"].as_u64().unwrap_or(0);
+        (n > 0).then_some((*kind, e, n))
+    })
+}
+
+/// "port / starboard" and "ahead / astern" counts of one per-encounter entry.
+fn passing_cells(e: &Value) -> (String, String) {
+    (format!("{} / {}", e["passing_side"]["port"], e["passing_side"]["starboard"]), format!("{} / {}", e["passing_order"]["ahead"], e["passing_order"]["astern"]))
+}
+
 /// The per-encounter metrics (the [`PER_ENCOUNTER_KEY`] metric): one row per method and
 /// encounter type that occurred, `min / median` per metric, passing side and order counts.
 fn per_encounter_table(methods: &BTreeMap<String, MethodSummary>) -> String {
@@ -253,23 +269,11 @@ fn per_encounter_table(methods: &BTreeMap<String, MethodSummary>) -> String {
     );
     let mut rows = 0;
     for (m, v) in methods {
-        let Some(pe) = v.get(PER_ENCOUNTER_KEY) else { continue };
-        for kind in ENCOUNTER_TYPES {
-            let e = &pe[kind];
-            let n = e["encounters"].as_u64().unwrap_or(0);
-            if n == 0 {
-                continue;
-            }
+        for (kind, e, n) in encounters_of(v) {
             rows += 1;
             let cells: Vec<String> = ENCOUNTER_METRICS.iter().map(|k| format!("{} / {}", CellFormat::Fixed(2).cell(e[k].get("min")), CellFormat::Fixed(2).cell(e[k].get("median")))).collect();
-            s.push_str(&format!(
-                "| {m} | {kind} | {n} | {} | {} / {} | {} / {} |\n",
-                cells.join(" | "),
-                e["passing_side"]["port"],
-                e["passing_side"]["starboard"],
-                e["passing_order"]["ahead"],
-                e["passing_order"]["astern"]
-            ));
+            let (side, order) = passing_cells(e);
+            s.push_str(&format!("| {m} | {kind} | {n} | {} | {side} | {order} |\n", cells.join(" | ")));
         }
     }
     if rows == 0 {
@@ -291,18 +295,10 @@ fn passing_per_scenario_table(at: &SlowdownReport) -> String {
     let mut rows = 0;
     for (sc, per) in &at.per_scenario {
         for (m, v) in per {
-            let Some(pe) = v.get(PER_ENCOUNTER_KEY) else { continue };
-            for kind in ENCOUNTER_TYPES {
-                let e = &pe[kind];
-                let n = e["encounters"].as_u64().unwrap_or(0);
-                if n == 0 {
-                    continue;
-                }
+            for (kind, e, n) in encounters_of(v) {
                 rows += 1;
-                s.push_str(&format!(
-                    "| {sc} | {m} | {kind} | {n} | {} / {} | {} / {} |\n",
-                    e["passing_side"]["port"], e["passing_side"]["starboard"], e["passing_order"]["ahead"], e["passing_order"]["astern"]
-                ));
+                let (side, order) = passing_cells(e);
+                s.push_str(&format!("| {sc} | {m} | {kind} | {n} | {side} | {order} |\n"));
             }
         }
     }
