@@ -718,7 +718,7 @@ impl TuningStatement {
     /// The `report.md` section.
     pub fn render(&self) -> String {
         let mut s = String::from("## Tuning\n\n");
-        let fmt_v = |v: &[f64]| v.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join(", ");
+        let fmt_v = |v: &[f64], sep: &str| v.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join(sep);
         s.push_str(&format!(
             "Tuned planner parameters: one, the J_HO lateral spread `{}` (per MPC method, each on its own runs). Tuning suites (role \"tuning\", never evaluated by `evaluate`, so no suite of this report was used for tuning): {}.\n\n",
             self.param,
@@ -730,7 +730,7 @@ impl TuningStatement {
                     "Procedure: `ra-mpcc tune --suite {} --param {} --values {} --out {}` ({} scenarios x {} runs, seed {}, K = 1, deterministic budgets). Objective: {}.\n\n",
                     r.suite,
                     self.param,
-                    r.values.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join(","),
+                    fmt_v(&r.values, ","),
                     self.result_file,
                     r.scenarios,
                     r.runs,
@@ -743,7 +743,7 @@ impl TuningStatement {
                 s.push_str("| method | procedure's choice | tied optima | value in this evaluation | paper's value |\n|---|---:|---:|---:|---:|\n");
                 for (m, v) in &self.in_use {
                     let chosen = r.chosen.get(m).map_or("-".to_string(), |c| format!("{c}"));
-                    let optimal = r.optimal.get(m).map_or("-".to_string(), |o| fmt_v(o));
+                    let optimal = r.optimal.get(m).map_or("-".to_string(), |o| fmt_v(o, ", "));
                     let flag = if r.chosen.get(m) == Some(v) { String::new() } else { " (not the choice)".to_string() };
                     s.push_str(&format!("| {m} | {chosen} | {optimal} | {v}{flag} | {} |\n", self.paper_value));
                 }

@@ -135,7 +135,11 @@ fn the_report_states_what_was_tuned_on_what_from_the_committed_result() {
     }
     let text = t.render();
     assert!(text.starts_with("## Tuning\n"));
-    assert!(text.contains("| ra-mpcc | 1.25 | 1.25 | 1.25 | 4.8 |"), "{text}");
+    for (m, v) in &t.in_use {
+        // The value evaluated is its method's sole tied optimum (the committed result has one per method).
+        assert_eq!(r.optimal[m], vec![*v], "{m}");
+        assert!(text.contains(&format!("| {m} | {v} | {v} | {v} | {} |", t.paper_value)), "{m}: {text}");
+    }
     assert!(!text.contains("not the choice") && !text.contains("stale"), "{text}");
     // A plan over these suites carries it into the top-level report.
     let plan = EvalPlan::build(&request(&root.join("paper"), Some(&root))).unwrap();
