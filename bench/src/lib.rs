@@ -956,12 +956,28 @@ pub struct Machine {
     pub os: String,
     /// Build profile of this binary (`release` or `debug`).
     pub profile: &'static str,
+    /// Widest vector instruction set the solver was compiled for (`avx2`, `avx`, `sse2`,
+    /// `scalar`): host builds target the build machine's CPU (`.cargo/config.toml`).
+    pub vector_isa: &'static str,
     /// 1-minute load average before and after the run (other processes share the machine).
     pub load_average: [Option<f64>; 2],
     /// Unix time of the start [s].
     pub unix_time: u64,
     /// How the figures were taken.
     pub conditions: String,
+}
+
+/// The widest vector extension this build may use (it is compiled with the runtime's flags).
+fn vector_isa() -> &'static str {
+    if cfg!(target_feature = "avx2") {
+        "avx2"
+    } else if cfg!(target_feature = "avx") {
+        "avx"
+    } else if cfg!(target_feature = "sse2") {
+        "sse2"
+    } else {
+        "scalar"
+    }
 }
 
 fn load_average() -> Option<f64> {
@@ -1133,6 +1149,7 @@ pub fn run_canal_bench(opts: &BenchOptions) -> Result<BenchResult, BenchError> {
             logical_cpus: std::thread::available_parallelism().map_or(1, |n| n.get()),
             os: format!("{} {}", std::env::consts::OS, std::env::consts::ARCH),
             profile: if cfg!(debug_assertions) { "debug" } else { "release" },
+            vector_isa: vector_isa(),
             load_average: [load_start, load_average()],
             unix_time,
             conditions: "one thread, runs in sequence (SQP, RTI, then IPOPT in a Python subprocess); \
@@ -1208,7 +1225,18 @@ fn pct(v: f64) -> String {
 
 impl fmt::Display for BenchResult {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(f, "{} closed loop: {} steps at {:.0} Hz ({} build, {}, {} CPUs, load {:?})", self.bench, self.steps, 1.0 / self.control_period_s, self.machine.profile, self.machine.cpu, self.machine.logical_cpus, self.machine.load_average)?;
+        writeln!(
+            f,
+            "{} closed loop: {} steps at {:.0} Hz ({} build, {} code, {}, {} CPUs, load {:?})",
+            self.bench,
+            self.steps,
+            1.0 / self.control_period_s,
+            self.machine.profile,
+            self.machine.vector_isa,
+            self.machine.cpu,
+            self.machine.logical_cpus,
+            self.machine.load_average
+        )?;
         writeln!(f, "{:<28} {:>9} {:>9} {:>9} {:>8} {:>8} {:>14}", "solver", "median ms", "p90 ms", "max ms", "mean it", "failures", "first obj")?;
         let mut row = |name: &str, s: &SolverStats| {
             writeln!(f, "{:<28} {:>9.3} {:>9.3} {:>9.3} {:>8.2} {:>8} {:>14.8}", name, s.median_ms, s.p90_ms, s.max_ms, s.mean_iterations, s.failures, s.first_objective)

@@ -164,23 +164,20 @@ pub fn dot2(x0: &[f64], x1: &[f64], y: &[f64]) -> (f64, f64) {
 #[inline(always)]
 fn dot_block<const P: usize, const Q: usize>(xs: [&[f64]; P], ys: [&[f64]; Q]) -> [[f64; P]; Q] {
     let k = ys[0].len();
-    // Lanes (0, 1) and (2, 3) of the four partial sums of every dot product, two-lane vectors
-    // under explicit control (the auto-vectoriser shuffles lanes across the dot products).
-    let mut acc = [[[F2::zero(); 2]; P]; Q];
+    // The four partial sums of every dot product as one four-lane vector under explicit
+    // control (the auto-vectoriser shuffles lanes across the dot products).
+    let mut acc = [[F4::zero(); P]; Q];
     let full = k - k % 4;
     let mut c = 0;
     while c < full {
-        let mut xl = [[F2::zero(); 2]; P];
+        let mut xl = [F4::zero(); P];
         for a in 0..P {
-            let x = &xs[a][c..c + 4];
-            xl[a] = [F2::load(&x[..2]), F2::load(&x[2..])];
+            xl[a] = F4::load(&xs[a][c..c + 4]);
         }
         for b in 0..Q {
-            let y = &ys[b][c..c + 4];
-            let (y0, y1) = (F2::load(&y[..2]), F2::load(&y[2..]));
+            let y = F4::load(&ys[b][c..c + 4]);
             for a in 0..P {
-                acc[b][a][0] = acc[b][a][0].add_mul(xl[a][0], y0);
-                acc[b][a][1] = acc[b][a][1].add_mul(xl[a][1], y1);
+                acc[b][a] = acc[b][a].add_mul(xl[a], y);
             }
         }
         c += 4;
@@ -188,8 +185,7 @@ fn dot_block<const P: usize, const Q: usize>(xs: [&[f64]; P], ys: [&[f64]; Q]) -
     let mut out = [[0.0f64; P]; Q];
     for b in 0..Q {
         for a in 0..P {
-            let [a0, a1] = acc[b][a][0].lanes();
-            let [a2, a3] = acc[b][a][1].lanes();
+            let [a0, a1, a2, a3] = acc[b][a].lanes();
             let mut s0 = a0;
             for r in full..k {
                 s0 += xs[a][r] * ys[b][r];
@@ -200,15 +196,78 @@ fn dot_block<const P: usize, const Q: usize>(xs: [&[f64]; P], ys: [&[f64]; Q]) -
     out
 }
 
+/// Four `f64` lanes with lane-wise IEEE operations: one AVX register where the build targets
+/// a CPU with AVX (`.cargo/config.toml`), else two [`F2`]. Each lane's result is the scalar
+/// operation's, bit for bit, in both forms (no fused multiply-add).
+#[cfg(all(target_arch = "x86_64", target_feature = "avx"))]
+#[derive(Clone, Copy)]
+struct F4(core::arch::x86_64::__m256d);
+
+#[cfg(all(target_arch = "x86_64", target_feature = "avx"))]
+impl F4 {
+    #[inline(always)]
+    fn zero() -> Self {
+        // SAFETY (every intrinsic of this impl): AVX is enabled at compile time (cfg above),
+        // and the intrinsics only touch registers.
+        F4(unsafe { core::arch::x86_64::_mm256_setzero_pd() })
+    }
+    /// The first four entries of `s` (`s.len() >= 4`).
+    #[inline(always)]
+    fn load(s: &[f64]) -> Self {
+        F4(unsafe { core::arch::x86_64::_mm256_set_pd(s[3], s[2], s[1], s[0]) })
+    }
+    /// `self + x * y` lane by lane.
+    #[inline(always)]
+    fn add_mul(self, x: F4, y: F4) -> Self {
+        use core::arch::x86_64::{_mm256_add_pd, _mm256_mul_pd};
+        F4(unsafe { _mm256_add_pd(self.0, _mm256_mul_pd(x.0, y.0)) })
+    }
+    #[inline(always)]
+    fn lanes(self) -> [f64; 4] {
+        use core::arch::x86_64::{_mm256_castpd256_pd128, _mm256_extractf128_pd, _mm_cvtsd_f64, _mm_unpackhi_pd};
+        unsafe {
+            let (lo, hi) = (_mm256_castpd256_pd128(self.0), _mm256_extractf128_pd::<1>(self.0));
+            [_mm_cvtsd_f64(lo), _mm_cvtsd_f64(_mm_unpackhi_pd(lo, lo)), _mm_cvtsd_f64(hi), _mm_cvtsd_f64(_mm_unpackhi_pd(hi, hi))]
+        }
+    }
+}
+
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx")))]
+#[derive(Clone, Copy)]
+struct F4([F2; 2]);
+
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx")))]
+impl F4 {
+    #[inline(always)]
+    fn zero() -> Self {
+        F4([F2::zero(); 2])
+    }
+    #[inline(always)]
+    fn load(s: &[f64]) -> Self {
+        F4([F2::load(&s[..2]), F2::load(&s[2..4])])
+    }
+    #[inline(always)]
+    fn add_mul(self, x: F4, y: F4) -> Self {
+        F4([self.0[0].add_mul(x.0[0], y.0[0]), self.0[1].add_mul(x.0[1], y.0[1])])
+    }
+    #[inline(always)]
+    fn lanes(self) -> [f64; 4] {
+        let ([a0, a1], [a2, a3]) = (self.0[0].lanes(), self.0[1].lanes());
+        [a0, a1, a2, a3]
+    }
+}
+
 /// Two `f64` lanes with lane-wise IEEE operations: SSE2 (part of every x86_64 CPU, so no
 /// run-time dispatch) or two scalars elsewhere. Each lane's result is the scalar operation's,
 /// bit for bit, on every machine: `acc + x * y` is a rounded product then a rounded sum (no
 /// fused multiply-add).
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[cfg_attr(target_feature = "avx", allow(dead_code))]
 #[derive(Clone, Copy)]
 struct F2(core::arch::x86_64::__m128d);
 
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[cfg_attr(target_feature = "avx", allow(dead_code))]
 impl F2 {
     #[inline(always)]
     fn zero() -> Self {

@@ -1351,33 +1351,25 @@ impl<'a> QpSolverIn<'a> {
             let (inv_tu, inv_tl, ds_u, ds_l) = (&cond.inv_tu[..m], &cond.inv_tl[..m], &step.s_u[..ng], &step.s_l[..ng]);
             let (dt_u, dt_l) = (&mut step.t_u[..m], &mut step.t_l[..m]);
             let (dlam_u, dlam_l) = (&mut step.lam_u[..m], &mut step.lam_l[..m]);
-            // Box rows (no slack; `+ 0.0` kept so signed zeros are those of the one-loop form).
-            for i in 0..nz {
-                let v = dz[i];
-                let dtu = mu[i] * (-r_tu[i] - v + 0.0);
-                let dtl = ml[i] * (-r_tl[i] + v + 0.0);
-                dt_u[i] = dtu;
-                dt_l[i] = dtl;
-                dlam_u[i] = (-c_u[i] - lam_u[i] * dtu) * inv_tu[i];
-                dlam_l[i] = (-c_l[i] - lam_l[i] * dtl) * inv_tl[i];
-            }
-            // General rows: every slice from row nz on, all of length m - nz (no bounds checks).
-            let g = m - nz;
-            let (mu, ml, r_tu, r_tl) = (&mu[nz..m], &ml[nz..m], &r_tu[nz..m], &r_tl[nz..m]);
-            let (c_u, c_l, lam_u, lam_l) = (&c_u[nz..m], &c_l[nz..m], &lam_u[nz..m], &lam_l[nz..m]);
-            let (inv_tu, inv_tl, ds_u, ds_l, rv) = (&inv_tu[nz..m], &inv_tl[nz..m], &ds_u[..g], &ds_l[..g], &rowv[nz..m]);
-            let (dt_u, dt_l) = (&mut dt_u[nz..m], &mut dt_l[nz..m]);
-            let (dlam_u, dlam_l) = (&mut dlam_u[nz..m], &mut dlam_l[nz..m]);
-            for j in 0..g {
-                let v = rv[j];
-                let (dsu, dsl) = (ds_u[j], ds_l[j]);
-                let dtu = mu[j] * (-r_tu[j] - v + dsu);
-                let dtl = ml[j] * (-r_tl[j] + v + dsl);
-                dt_u[j] = dtu;
-                dt_l[j] = dtl;
-                dlam_u[j] = (-c_u[j] - lam_u[j] * dtu) * inv_tu[j];
-                dlam_l[j] = (-c_l[j] - lam_l[j] * dtl) * inv_tl[j];
-            }
+            // Box rows (no slack: `ds = +0`, the `+ 0.0` of the one-loop form, which keeps its
+            // signed zeros).
+            let (dt_bu, dt_gu) = dt_u.split_at_mut(nz);
+            let (dt_bl, dt_gl) = dt_l.split_at_mut(nz);
+            let (dlam_bu, dlam_gu) = dlam_u.split_at_mut(nz);
+            let (dlam_bl, dlam_gl) = dlam_l.split_at_mut(nz);
+            side_steps::<false>(
+                [&mu[..nz], &ml[..nz], &r_tu[..nz], &r_tl[..nz], &c_u[..nz], &c_l[..nz], &lam_u[..nz], &lam_l[..nz], &inv_tu[..nz], &inv_tl[..nz]],
+                dz,
+                [&[], &[]],
+                [dt_bu, dt_bl, dlam_bu, dlam_bl],
+            );
+            // General rows: every slice from row nz on, all of length m - nz.
+            side_steps::<true>(
+                [&mu[nz..], &ml[nz..], &r_tu[nz..], &r_tl[nz..], &c_u[nz..], &c_l[nz..], &lam_u[nz..], &lam_l[nz..], &inv_tu[nz..], &inv_tl[nz..]],
+                &rowv[nz..m],
+                [ds_u, ds_l],
+                [dt_gu, dt_gl, dlam_gu, dlam_gl],
+            );
         }
     }
 
@@ -1668,6 +1660,59 @@ impl<'a> QpSolverIn<'a> {
             w.it.s_l.copy_from_slice(&sol.sl[k]);
             w.it.s_u.copy_from_slice(&sol.su[k]);
         }
+    }
+}
+
+/// Slack and multiplier steps of a run of `n = v.len()` sides from the row values `v` of the
+/// step: `dt_u = mu (-r_tu - v + ds_u)`, `dt_l = ml (-r_tl + v + ds_l)`,
+/// `dlam = (-c - lam dt) inv_t` (`ds = +0` without `SOFT`). `input` is
+/// `[mu, ml, r_tu, r_tl, c_u, c_l, lam_u, lam_l, inv_tu, inv_tl]`, `out` is
+/// `[dt_u, dt_l, dlam_u, dlam_l]`. A function of its own so that every slice is a distinct
+/// parameter: the compiler then knows the outputs overlap no input and vectorises the loop
+/// (slices read from the stage's struct carry no such guarantee, and the loop stayed scalar);
+/// each entry's operations are those of the scalar loop.
+#[inline(always)]
+fn side_steps<const SOFT: bool>(input: [&[f64]; 10], v: &[f64], ds: [&[f64]; 2], out: [&mut [f64]; 4]) {
+    let n = v.len();
+    let [mu, ml, r_tu, r_tl, c_u, c_l, lam_u, lam_l, inv_tu, inv_tl] = input.map(|x| &x[..n]);
+    let [dt_u, dt_l, dlam_u, dlam_l] = out;
+    side_steps_k::<SOFT>(mu, ml, r_tu, r_tl, c_u, c_l, lam_u, lam_l, inv_tu, inv_tl, v, ds[0], ds[1], dt_u, dt_l, dlam_u, dlam_l);
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn side_steps_k<const SOFT: bool>(
+    mu: &[f64],
+    ml: &[f64],
+    r_tu: &[f64],
+    r_tl: &[f64],
+    c_u: &[f64],
+    c_l: &[f64],
+    lam_u: &[f64],
+    lam_l: &[f64],
+    inv_tu: &[f64],
+    inv_tl: &[f64],
+    v: &[f64],
+    ds_u: &[f64],
+    ds_l: &[f64],
+    dt_u: &mut [f64],
+    dt_l: &mut [f64],
+    dlam_u: &mut [f64],
+    dlam_l: &mut [f64],
+) {
+    let n = v.len();
+    let (mu, ml, r_tu, r_tl, c_u, c_l) = (&mu[..n], &ml[..n], &r_tu[..n], &r_tl[..n], &c_u[..n], &c_l[..n]);
+    let (lam_u, lam_l, inv_tu, inv_tl) = (&lam_u[..n], &lam_l[..n], &inv_tu[..n], &inv_tl[..n]);
+    let (dt_u, dt_l, dlam_u, dlam_l) = (&mut dt_u[..n], &mut dt_l[..n], &mut dlam_u[..n], &mut dlam_l[..n]);
+    let (ds_u, ds_l) = if SOFT { (&ds_u[..n], &ds_l[..n]) } else { (&[][..], &[][..]) };
+    for i in 0..n {
+        let (dsu, dsl) = if SOFT { (ds_u[i], ds_l[i]) } else { (0.0, 0.0) };
+        let dtu = mu[i] * (-r_tu[i] - v[i] + dsu);
+        let dtl = ml[i] * (-r_tl[i] + v[i] + dsl);
+        dt_u[i] = dtu;
+        dt_l[i] = dtl;
+        dlam_u[i] = (-c_u[i] - lam_u[i] * dtu) * inv_tu[i];
+        dlam_l[i] = (-c_l[i] - lam_l[i] * dtl) * inv_tl[i];
     }
 }
 
