@@ -612,6 +612,27 @@ fn gemv_n2(m: usize, n: usize, alpha: f64, a: &[f64], x0: &[f64], x1: &[f64], be
 /// `C = beta * C + alpha * A^T B`, `A` is `k x m`, `B` is `k x n`, `C` is `m x n`.
 #[allow(clippy::too_many_arguments)]
 pub fn gemm_tn(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], beta: f64, c: &mut [f64]) {
+    // small inner dimensions (a state dimension) get a compile-time-constant copy (same
+    // operations, as in `gemm_tn_sym`)
+    match k {
+        #[cfg(feature = "fixed-size-kernels")]
+        4 => gemm_tn_k(m, n, 4, alpha, a, b, beta, c),
+        #[cfg(feature = "fixed-size-kernels")]
+        5 => gemm_tn_k(m, n, 5, alpha, a, b, beta, c),
+        #[cfg(feature = "fixed-size-kernels")]
+        6 => gemm_tn_k(m, n, 6, alpha, a, b, beta, c),
+        #[cfg(feature = "fixed-size-kernels")]
+        7 => gemm_tn_k(m, n, 7, alpha, a, b, beta, c),
+        #[cfg(feature = "fixed-size-kernels")]
+        8 => gemm_tn_k(m, n, 8, alpha, a, b, beta, c),
+        _ => gemm_tn_k(m, n, k, alpha, a, b, beta, c),
+    }
+}
+
+/// [`gemm_tn`] (inlined into each call with a constant `k`).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gemm_tn_k(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], beta: f64, c: &mut [f64]) {
     debug_assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
     if m == 0 {
         return;

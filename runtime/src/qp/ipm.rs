@@ -1000,20 +1000,27 @@ impl<'a> QpSolverIn<'a> {
             // Box rows are `z` itself: only the general rows are formed (no small memcpy).
             let rowv = &mut cond.rowv[..m];
             rows.mul(qp.cd, z, &mut rowv[nz..]);
-            let rowv = &*rowv;
             let (r_tu, r_tl) = (&mut res.r_tu[..m], &mut res.r_tl[..m]);
             let cd = &qp.cd[..ng * nz];
             // Box rows have no slack: `x - 0.0` is exactly `x`, so the slack terms are left out;
             // the `+ 0.0` of h^T y stays (it turns a -0 into +0 like the one-loop form did).
-            for i in 0..nz {
-                r_tu[i] = mu[i] * (z[i] - ub[i] + t_u[i]);
-                r_tl[i] = ml[i] * (lb[i] - z[i] + t_l[i]);
-                ineq = ineq.max(la::abs(r_tu[i])).max(la::abs(r_tl[i]));
-                comp += mu[i] * t_u[i] * lam_u[i] + ml[i] * t_l[i] * lam_l[i];
-                ynorm = ynorm.max(lam_u[i]).max(lam_l[i]);
-                // h^T y: constant parts -ub and lb.
-                hty += -lam_u[i] * ub[i] + lam_l[i] * lb[i] + 0.0;
+            // The entries' terms are formed in a vectorised pass (`side_residuals`, into the
+            // scratch `q_row` and `rowv[..nz]`, both rewritten before they are read), then
+            // reduced one by one in the order of the one-loop form.
+            {
+                let (pc, ph) = (&mut cond.q_row[..nz], &mut cond.rowv[..nz]);
+                side_residuals::<false>([z, &[], &[], mu, ml, ub, lb, t_u, t_l, lam_u, lam_l], [&mut r_tu[..nz], &mut r_tl[..nz], pc, ph]);
+                let (pc, ph, r_tu, r_tl) = (&cond.q_row[..nz], &cond.rowv[..nz], &r_tu[..nz], &r_tl[..nz]);
+                let (lam_u, lam_l) = (&lam_u[..nz], &lam_l[..nz]);
+                for i in 0..nz {
+                    ineq = ineq.max(la::abs(r_tu[i])).max(la::abs(r_tl[i]));
+                    comp += pc[i];
+                    ynorm = ynorm.max(lam_u[i]).max(lam_l[i]);
+                    // h^T y: constant parts -ub and lb.
+                    hty += ph[i];
+                }
             }
+            let rowv = &cond.rowv[..m];
             {
                 // General rows: every slice from row nz on, all of length m - nz (no bounds
                 // checks); the operations are those of the loop over i = nz + j.
@@ -1022,24 +1029,33 @@ impl<'a> QpSolverIn<'a> {
                 let (t_u, t_l, lam_u, lam_l) = (&t_u[nz..m], &t_l[nz..m], &lam_u[nz..m], &lam_l[nz..m]);
                 let (s_u, s_l, rv) = (&s_u[..g], &s_l[..g], &rowv[nz..m]);
                 let (r_tu, r_tl) = (&mut r_tu[nz..m], &mut r_tl[nz..m]);
-                for j in 0..g {
-                    let (su, sl) = (s_u[j], s_l[j]);
-                    r_tu[j] = mu[j] * (rv[j] - ub[j] - su + t_u[j]);
-                    r_tl[j] = ml[j] * (lb[j] - sl - rv[j] + t_l[j]);
-                    ineq = ineq.max(la::abs(r_tu[j])).max(la::abs(r_tl[j]));
-                    comp += mu[j] * t_u[j] * lam_u[j] + ml[j] * t_l[j] * lam_l[j];
-                    ynorm = ynorm.max(lam_u[j]).max(lam_l[j]);
-                    // h^T y: constant parts -ub and lb (x_0 is constant at stage 0).
-                    let (cx, lamd) = if k == 0 {
-                        let mut cx0 = 0.0;
+                if k == 0 {
+                    for j in 0..g {
+                        let (su, sl) = (s_u[j], s_l[j]);
+                        r_tu[j] = mu[j] * (rv[j] - ub[j] - su + t_u[j]);
+                        r_tl[j] = ml[j] * (lb[j] - sl - rv[j] + t_l[j]);
+                        ineq = ineq.max(la::abs(r_tu[j])).max(la::abs(r_tl[j]));
+                        comp += mu[j] * t_u[j] * lam_u[j] + ml[j] * t_l[j] * lam_l[j];
+                        ynorm = ynorm.max(lam_u[j]).max(lam_l[j]);
+                        // h^T y: constant parts -ub and lb (x_0 is constant at stage 0).
+                        let mut cx = 0.0;
                         for c in 0..nx {
-                            cx0 += cd[j + c * ng] * z[c];
+                            cx += cd[j + c * ng] * z[c];
                         }
-                        (cx0, lam_u[j] - lam_l[j])
-                    } else {
-                        (0.0, 0.0)
-                    };
-                    hty += -lam_u[j] * ub[j] + lam_l[j] * lb[j] + cx * lamd;
+                        hty += -lam_u[j] * ub[j] + lam_l[j] * lb[j] + cx * (lam_u[j] - lam_l[j]);
+                    }
+                } else {
+                    // `+ 0.0 * 0.0` of the stage-0 form is the `+ 0.0` of the box rows. The
+                    // scratch: `q_row[nz..]` and `r_su` (rewritten below before any read).
+                    let (pc, ph) = (&mut cond.q_row[nz..m], &mut res.r_su[..g]);
+                    side_residuals::<true>([rv, s_u, s_l, mu, ml, ub, lb, t_u, t_l, lam_u, lam_l], [&mut *r_tu, &mut *r_tl, pc, ph]);
+                    let (pc, ph) = (&cond.q_row[nz..m], &res.r_su[..g]);
+                    for j in 0..g {
+                        ineq = ineq.max(la::abs(r_tu[j])).max(la::abs(r_tl[j]));
+                        comp += pc[j];
+                        ynorm = ynorm.max(lam_u[j]).max(lam_l[j]);
+                        hty += ph[j];
+                    }
                 }
             }
             // Stationarity, first without the cost (G^T y) for the certificate.
@@ -1663,6 +1679,57 @@ impl<'a> QpSolverIn<'a> {
     }
 }
 
+/// The inequality residuals of a run of `n = v.len()` sides at the row values `v` and the
+/// terms the residual pass sums: `r_tu = mu (v - ub [- s_u] + t_u)`,
+/// `r_tl = ml (lb [- s_l] - v + t_l)`, the complementarity `mu t_u lam_u + ml t_l lam_l` and
+/// the `h^T y` term `-lam_u ub + lam_l lb + 0`. `input` is
+/// `[v, s_u, s_l, mu, ml, ub, lb, t_u, t_l, lam_u, lam_l]` (`s_u`, `s_l` unused without
+/// `SOFT`), `out` is `[r_tu, r_tl, comp terms, h^T y terms]`. Distinct slice parameters so
+/// the loop is vectorised (see [`side_steps`]); each entry's operations are those of the
+/// scalar loop.
+#[inline(always)]
+fn side_residuals<const SOFT: bool>(input: [&[f64]; 11], out: [&mut [f64]; 4]) {
+    let [v, s_u, s_l, mu, ml, ub, lb, t_u, t_l, lam_u, lam_l] = input;
+    let [r_tu, r_tl, pc, ph] = out;
+    side_residuals_k::<SOFT>(v, s_u, s_l, mu, ml, ub, lb, t_u, t_l, lam_u, lam_l, r_tu, r_tl, pc, ph);
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn side_residuals_k<const SOFT: bool>(
+    v: &[f64],
+    s_u: &[f64],
+    s_l: &[f64],
+    mu: &[f64],
+    ml: &[f64],
+    ub: &[f64],
+    lb: &[f64],
+    t_u: &[f64],
+    t_l: &[f64],
+    lam_u: &[f64],
+    lam_l: &[f64],
+    r_tu: &mut [f64],
+    r_tl: &mut [f64],
+    pc: &mut [f64],
+    ph: &mut [f64],
+) {
+    let n = v.len();
+    let (mu, ml, ub, lb, t_u, t_l, lam_u, lam_l) = (&mu[..n], &ml[..n], &ub[..n], &lb[..n], &t_u[..n], &t_l[..n], &lam_u[..n], &lam_l[..n]);
+    let (r_tu, r_tl, pc, ph) = (&mut r_tu[..n], &mut r_tl[..n], &mut pc[..n], &mut ph[..n]);
+    let (s_u, s_l) = if SOFT { (&s_u[..n], &s_l[..n]) } else { (&[][..], &[][..]) };
+    for i in 0..n {
+        if SOFT {
+            r_tu[i] = mu[i] * (v[i] - ub[i] - s_u[i] + t_u[i]);
+            r_tl[i] = ml[i] * (lb[i] - s_l[i] - v[i] + t_l[i]);
+        } else {
+            r_tu[i] = mu[i] * (v[i] - ub[i] + t_u[i]);
+            r_tl[i] = ml[i] * (lb[i] - v[i] + t_l[i]);
+        }
+        pc[i] = mu[i] * t_u[i] * lam_u[i] + ml[i] * t_l[i] * lam_l[i];
+        ph[i] = -lam_u[i] * ub[i] + lam_l[i] * lb[i] + 0.0;
+    }
+}
+
 /// Slack and multiplier steps of a run of `n = v.len()` sides from the row values `v` of the
 /// step: `dt_u = mu (-r_tu - v + ds_u)`, `dt_l = ml (-r_tl + v + ds_l)`,
 /// `dlam = (-c - lam dt) inv_t` (`ds = +0` without `SOFT`). `input` is
@@ -1673,8 +1740,8 @@ impl<'a> QpSolverIn<'a> {
 /// each entry's operations are those of the scalar loop.
 #[inline(always)]
 fn side_steps<const SOFT: bool>(input: [&[f64]; 10], v: &[f64], ds: [&[f64]; 2], out: [&mut [f64]; 4]) {
-    let n = v.len();
-    let [mu, ml, r_tu, r_tl, c_u, c_l, lam_u, lam_l, inv_tu, inv_tl] = input.map(|x| &x[..n]);
+    // (`side_steps_k` cuts every slice to `v.len()`)
+    let [mu, ml, r_tu, r_tl, c_u, c_l, lam_u, lam_l, inv_tu, inv_tl] = input;
     let [dt_u, dt_l, dlam_u, dlam_l] = out;
     side_steps_k::<SOFT>(mu, ml, r_tu, r_tl, c_u, c_l, lam_u, lam_l, inv_tu, inv_tl, v, ds[0], ds[1], dt_u, dt_l, dlam_u, dlam_l);
 }
