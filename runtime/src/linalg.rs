@@ -383,6 +383,83 @@ fn gemv_t_k(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: 
     }
 }
 
+/// `y = beta * base + alpha A^T x` (`beta != 0`): each entry as [`gemv_t_k`] forms it from a
+/// `y` holding `base`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gemv_t_into(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, base: &[f64], y: &mut [f64]) {
+    let (base, y) = (&base[..n], &mut y[..n]);
+    if m == 0 {
+        for (yj, bj) in y.iter_mut().zip(base) {
+            *yj = beta * *bj;
+        }
+        return;
+    }
+    let x = &x[..m];
+    let mut cols = a[..m * n].chunks_exact(4 * m);
+    let mut ys = y.chunks_exact_mut(4);
+    let mut bs = base.chunks_exact(4);
+    for ((quad, yq), bq) in (&mut cols).zip(&mut ys).zip(&mut bs) {
+        let (c0, rest) = quad.split_at(m);
+        let (c1, rest) = rest.split_at(m);
+        let (c2, c3) = rest.split_at(m);
+        let [d] = dot_block([c0, c1, c2, c3], [x]);
+        for ((yj, dj), bj) in yq.iter_mut().zip(d).zip(bq) {
+            *yj = beta * *bj + alpha * dj;
+        }
+    }
+    let mut cols = cols.remainder().chunks_exact(2 * m);
+    let mut ys = ys.into_remainder().chunks_exact_mut(2);
+    let mut bs = bs.remainder().chunks_exact(2);
+    for ((pair, yp), bp) in (&mut cols).zip(&mut ys).zip(&mut bs) {
+        let (c0, c1) = pair.split_at(m);
+        let (d0, d1) = dot2(c0, c1, x);
+        yp[0] = beta * bp[0] + alpha * d0;
+        yp[1] = beta * bp[1] + alpha * d1;
+    }
+    for ((yj, col), bj) in ys.into_remainder().iter_mut().zip(cols.remainder().chunks_exact(m)).zip(bs.remainder()) {
+        let d = dot(col, x);
+        *yj = beta * *bj + alpha * d;
+    }
+}
+
+/// `y = base + alpha A^T x` (`A` is `m x n`): the operations of copying `base` into `y` and
+/// [`gemv_t`] with `beta = 1`, without the copy.
+#[inline]
+pub fn gemv_t_from(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], base: &[f64], y: &mut [f64]) {
+    match m {
+        #[cfg(feature = "fixed-size-kernels")]
+        4 => gemv_t_into(4, n, alpha, a, x, 1.0, base, y),
+        #[cfg(feature = "fixed-size-kernels")]
+        7 => gemv_t_into(7, n, alpha, a, x, 1.0, base, y),
+        _ => gemv_t_into(m, n, alpha, a, x, 1.0, base, y),
+    }
+}
+
+/// `y = base + alpha A x` (`A` is `m x n`): the operations of copying `base` into `y` and
+/// [`gemv_n`] with `beta = 1` (the copy has a compile-time length for the small `m`).
+#[inline]
+pub fn gemv_n_from(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], base: &[f64], y: &mut [f64]) {
+    #[inline(always)]
+    fn k(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], base: &[f64], y: &mut [f64]) {
+        y[..m].copy_from_slice(&base[..m]);
+        gemv_n_k(m, n, alpha, a, x, 1.0, y);
+    }
+    match m {
+        #[cfg(feature = "fixed-size-kernels")]
+        4 => k(4, n, alpha, a, x, base, y),
+        #[cfg(feature = "fixed-size-kernels")]
+        5 => k(5, n, alpha, a, x, base, y),
+        #[cfg(feature = "fixed-size-kernels")]
+        6 => k(6, n, alpha, a, x, base, y),
+        #[cfg(feature = "fixed-size-kernels")]
+        7 => k(7, n, alpha, a, x, base, y),
+        #[cfg(feature = "fixed-size-kernels")]
+        8 => k(8, n, alpha, a, x, base, y),
+        _ => k(m, n, alpha, a, x, base, y),
+    }
+}
+
 /// `C += A^T B` for a product known to be symmetric (e.g. `A^T P A` with `B = P A`, `P`
 /// symmetric): the lower triangle is computed and mirrored. `A`, `B` are `k x n`.
 pub fn gemm_tn_sym(n: usize, k: usize, a: &[f64], b: &[f64], c: &mut [f64]) {

@@ -258,15 +258,13 @@ pub(crate) fn solve<'a, S: LqAccess<'a>>(st: &mut [S]) {
         let nxt = next[0].lq();
         let (nx, nu, nz) = (s.nx, s.nu, s.nz);
         // tmp = P_{k+1} rb_k + p_{k+1};  gbar = gc + [A B]^T tmp.
-        s.tmp[..nx].copy_from_slice(&nxt.pv[..nx]);
-        la::gemv_n(nx, nx, 1.0, nxt.pm, s.rb, 1.0, s.tmp);
-        s.gbar[..nz].copy_from_slice(&s.gc[..nz]);
-        la::gemv_t(nx, nz, 1.0, ab, s.tmp, 1.0, s.gbar);
+        // (the `_from` kernels: a copy of the base vector, then `y += ...`, in one pass)
+        la::gemv_n_from(nx, nx, 1.0, nxt.pm, s.rb, &nxt.pv[..nx], s.tmp);
+        la::gemv_t_from(nx, nz, 1.0, ab, s.tmp, &s.gc[..nz], s.gbar);
         s.yv[..nu].copy_from_slice(&s.gbar[nx..nz]);
         la::trsv_ln(nu, s.lr, s.yv);
         if k > 0 {
-            s.pv[..nx].copy_from_slice(&s.gbar[..nx]);
-            la::gemv_t(nu, nx, -1.0, s.ym, s.yv, 1.0, s.pv);
+            la::gemv_t_from(nu, nx, -1.0, s.ym, s.yv, &s.gbar[..nx], s.pv);
         }
     }
     // Forward: dx_0 = 0 (x_0 is fixed); du = -Lr^{-T} (Y dx + y); dx+ = [A B] dz + rb.
@@ -279,16 +277,13 @@ pub(crate) fn solve<'a, S: LqAccess<'a>>(st: &mut [S]) {
         let (ab, s, dz, dpi) = cur[k].parts();
         let (_, nxt, dz_next, _) = next[0].parts();
         let (nx, nu, nz) = (s.nx, s.nu, s.nz);
-        s.tmpu[..nu].copy_from_slice(&s.yv[..nu]);
-        la::gemv_n(nu, nx, 1.0, s.ym, &dz[..nx], 1.0, s.tmpu);
+        la::gemv_n_from(nu, nx, 1.0, s.ym, &dz[..nx], &s.yv[..nu], s.tmpu);
         la::trsv_lt(nu, s.lr, s.tmpu);
         for i in 0..nu {
             dz[nx + i] = -s.tmpu[i];
         }
-        dz_next[..nx].copy_from_slice(&s.rb[..nx]);
-        la::gemv_n(nx, nz, 1.0, ab, dz, 1.0, &mut dz_next[..nx]);
+        la::gemv_n_from(nx, nz, 1.0, ab, dz, &s.rb[..nx], &mut dz_next[..nx]);
         // dpi_k = P_{k+1} dx_{k+1} + p_{k+1}  (stationarity in x_{k+1}).
-        dpi[..nx].copy_from_slice(&nxt.pv[..nx]);
-        la::gemv_n(nx, nx, 1.0, nxt.pm, &dz_next[..nx], 1.0, dpi);
+        la::gemv_n_from(nx, nx, 1.0, nxt.pm, &dz_next[..nx], &nxt.pv[..nx], dpi);
     }
 }
