@@ -157,6 +157,14 @@ pub trait OcpKernels {
     /// Names, dimensions and defaults.
     fn info(&self) -> &ModelInfo;
 
+    /// The QP's Riccati recursion for this model: generated models return the copy compiled
+    /// for their own stage sizes, `StageKernels::sized::<NX, NU>()` (the sizes are known when
+    /// the bindings are generated); the default is the general one. Both give the same
+    /// results; the sized one is faster.
+    fn stage_kernels(&self) -> crate::qp::StageKernels {
+        crate::qp::StageKernels::general()
+    }
+
     /// Discrete dynamics `x_next = F(x, u, p)`; with `jac = Some((a, b))` also
     /// `a = dF/dx` (nx x nx) and `b = dF/du` (nx x nu).
     fn dynamics(

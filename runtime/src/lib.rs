@@ -46,6 +46,6 @@ pub mod capi;
 
 #[cfg(feature = "alloc")]
 pub use qp::{OcpQp, QpSolution};
-pub use qp::{QpError, QpSettings, QpSolver, QpSolverIn, QpStatus};
+pub use qp::{QpError, QpSettings, QpSolver, QpSolverIn, QpStatus, StageKernels};
 pub use kernel::{Bound, ConstraintSpec, HessianMode, KernelError, ModelInfo, OcpDims, OcpKernels, SoftPenalty};
 pub use sqp::{Globalization, OcpProblem, OcpProblemIn, SqpError, SqpMode, SqpReport, SqpSettings, SqpSolver, SqpSolverIn, SqpStatus};

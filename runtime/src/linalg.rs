@@ -45,7 +45,7 @@ pub fn gemv_n(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y
 /// [`gemv_n`] (inlined into each call with a constant `m`).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn gemv_n_k(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
+pub(crate) fn gemv_n_k(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
     debug_assert!(a.len() >= m * n && x.len() >= n && y.len() >= m);
     let y = &mut y[..m];
     if beta == 0.0 {
@@ -347,7 +347,7 @@ pub fn gemv_t(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y
 /// [`gemv_t`] (inlined into each call with a constant `m`).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn gemv_t_k(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
+pub(crate) fn gemv_t_k(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
     debug_assert!(a.len() >= m * n && x.len() >= m && y.len() >= n);
     if m == 0 {
         for yj in y[..n].iter_mut() {
@@ -387,7 +387,7 @@ fn gemv_t_k(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: 
 /// `y` holding `base`.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn gemv_t_into(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, base: &[f64], y: &mut [f64]) {
+pub(crate) fn gemv_t_into(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, base: &[f64], y: &mut [f64]) {
     let (base, y) = (&base[..n], &mut y[..n]);
     if m == 0 {
         for (yj, bj) in y.iter_mut().zip(base) {
@@ -436,15 +436,18 @@ pub fn gemv_t_from(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], base: &
     }
 }
 
+/// [`gemv_n_from`] (inlined into each call with a constant `m`).
+#[inline(always)]
+pub(crate) fn gemv_n_from_k(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], base: &[f64], y: &mut [f64]) {
+    y[..m].copy_from_slice(&base[..m]);
+    gemv_n_k(m, n, alpha, a, x, 1.0, y);
+}
+
 /// `y = base + alpha A x` (`A` is `m x n`): the operations of copying `base` into `y` and
 /// [`gemv_n`] with `beta = 1` (the copy has a compile-time length for the small `m`).
 #[inline]
 pub fn gemv_n_from(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], base: &[f64], y: &mut [f64]) {
-    #[inline(always)]
-    fn k(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], base: &[f64], y: &mut [f64]) {
-        y[..m].copy_from_slice(&base[..m]);
-        gemv_n_k(m, n, alpha, a, x, 1.0, y);
-    }
+    let k = gemv_n_from_k;
     match m {
         #[cfg(feature = "fixed-size-kernels")]
         4 => k(4, n, alpha, a, x, base, y),
@@ -484,7 +487,7 @@ pub fn gemm_tn_sym(n: usize, k: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
 
 /// [`gemm_tn_sym`] for `k > 0` (inlined into each call with a constant `k`).
 #[inline(always)]
-fn gemm_tn_sym_k(n: usize, k: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
+pub(crate) fn gemm_tn_sym_k(n: usize, k: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
     let (a, b, c) = (&a[..k * n], &b[..k * n], &mut c[..n * n]);
     let mut j = 0;
     while j + 1 < n {
@@ -519,7 +522,7 @@ pub fn syrk_tn(n: usize, k: usize, alpha: f64, a: &[f64], c: &mut [f64]) {
 
 /// [`syrk_tn`] for `k > 0` (inlined into each call with a constant `k`).
 #[inline(always)]
-fn syrk_tn_k(n: usize, k: usize, alpha: f64, a: &[f64], c: &mut [f64]) {
+pub(crate) fn syrk_tn_k(n: usize, k: usize, alpha: f64, a: &[f64], c: &mut [f64]) {
     let a = &a[..k * n];
     let c = &mut c[..n * n];
     let mut j = 0;
@@ -600,7 +603,7 @@ pub fn gemm_nn(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], b
 /// [`gemm_nn`] (inlined into each call with a constant `m`).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn gemm_nn_k(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], beta: f64, c: &mut [f64]) {
+pub(crate) fn gemm_nn_k(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], beta: f64, c: &mut [f64]) {
     debug_assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
     let mut j = 0;
     if m > 0 {
@@ -709,7 +712,7 @@ pub fn gemm_tn(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], b
 /// [`gemm_tn`] (inlined into each call with a constant `k`).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn gemm_tn_k(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], beta: f64, c: &mut [f64]) {
+pub(crate) fn gemm_tn_k(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], beta: f64, c: &mut [f64]) {
     debug_assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
     if m == 0 {
         return;
@@ -856,7 +859,7 @@ pub fn cholesky(n: usize, a: &mut [f64]) -> Result<(), usize> {
 
 /// [`cholesky`] (inlined into each call with a constant `n`).
 #[inline(always)]
-fn cholesky_k(n: usize, a: &mut [f64]) -> Result<(), usize> {
+pub(crate) fn cholesky_k(n: usize, a: &mut [f64]) -> Result<(), usize> {
     debug_assert!(a.len() >= n * n);
     let a = &mut a[..n * n];
     for j in 0..n {
@@ -947,7 +950,7 @@ pub fn trsv_ln(n: usize, l: &[f64], x: &mut [f64]) {
 
 /// [`trsv_ln`] (inlined into each call with a constant `n`).
 #[inline(always)]
-fn trsv_ln_k(n: usize, l: &[f64], x: &mut [f64]) {
+pub(crate) fn trsv_ln_k(n: usize, l: &[f64], x: &mut [f64]) {
     debug_assert!(l.len() >= n * n && x.len() >= n);
     let x = &mut x[..n];
     for (j, col) in l[..n * n].chunks_exact(n).enumerate() {
@@ -980,7 +983,7 @@ pub fn trsv_lt(n: usize, l: &[f64], x: &mut [f64]) {
 
 /// [`trsv_lt`] (inlined into each call with a constant `n`).
 #[inline(always)]
-fn trsv_lt_k(n: usize, l: &[f64], x: &mut [f64]) {
+pub(crate) fn trsv_lt_k(n: usize, l: &[f64], x: &mut [f64]) {
     debug_assert!(l.len() >= n * n && x.len() >= n);
     let x = &mut x[..n];
     for (j, col) in l[..n * n].chunks_exact(n).enumerate().rev() {
@@ -1014,7 +1017,7 @@ pub fn trsm_lln(n: usize, m: usize, l: &[f64], b: &mut [f64]) {
 
 /// [`trsm_lln`] (inlined into each call with a constant `n`).
 #[inline(always)]
-fn trsm_lln_k(n: usize, m: usize, l: &[f64], b: &mut [f64]) {
+pub(crate) fn trsm_lln_k(n: usize, m: usize, l: &[f64], b: &mut [f64]) {
     for j in 0..m {
         trsv_ln_k(n, l, &mut b[j * n..j * n + n]);
     }

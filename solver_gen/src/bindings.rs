@@ -403,6 +403,17 @@ pub fn model_module(m: &Manifest) -> Result<TokenStream, Error> {
         }
     };
 
+    // The QP's Riccati recursion compiled for this model's stage sizes (the runtime's sized
+    // copy needs both positive; otherwise the trait's default, the general one).
+    let stage_kernels = if nx > 0 && nu > 0 {
+        quote! {
+            fn stage_kernels(&self) -> ::mpc_runtime::StageKernels {
+                ::mpc_runtime::StageKernels::sized::<NX, NU>()
+            }
+        }
+    } else {
+        quote!()
+    };
     let (nx, nu, np, nh_l, nh_e_l, n) = (lit(nx), lit(nu), lit(np), lit(nh), lit(nh_e), lit(n));
     Ok(quote! {
         #[doc = #module_doc]
@@ -541,6 +552,8 @@ pub fn model_module(m: &Manifest) -> Result<TokenStream, Error> {
                 fn info(&self) -> &ModelInfo {
                     &INFO
                 }
+
+                #stage_kernels
 
                 fn dynamics(
                     &mut self,

@@ -32,6 +32,7 @@ use super::{QpError, QpReport, QpSettings, QpStatus, Regularization};
 use super::{OcpQp, QpSolution};
 use crate::linalg as la;
 use crate::mem::Arena;
+use core::fmt;
 
 /// Fraction of the distance to the boundary a step may cover.
 const TAU: f64 = 0.995;
@@ -428,6 +429,8 @@ pub struct QpSolverIn<'a> {
     /// only to the product floor of `WARM_PRODUCT` / `WARM_CENTRING`, instead of flooring them
     /// at `WARM_FLOOR`.
     pub(crate) warm_duals: bool,
+    /// The Riccati passes (general, or compiled for the model's stage sizes).
+    kernels: StageKernels,
     /// The heap block of an owned solver (`None` in a caller's block); freed last.
     #[cfg(feature = "alloc")]
     _owned: Option<crate::mem::OwnedBlock>,
@@ -435,6 +438,60 @@ pub struct QpSolverIn<'a> {
 
 /// A [`QpSolverIn`] in its own heap block.
 pub type QpSolver = QpSolverIn<'static>;
+
+/// The Riccati recursion a solver runs: a copy compiled for one model's stage sizes
+/// ([`StageKernels::sized`]; generated solvers pass theirs through
+/// [`OcpKernels::stage_kernels`](crate::OcpKernels::stage_kernels)) or the general one.
+///
+/// Both give bit-for-bit the same results (the sized copy performs the same operations in the
+/// same order, with every loop bound a constant); the sized one is faster, and applies to the
+/// stages of exactly its sizes (the terminal stage and any other take the general one).
+#[derive(Clone, Copy)]
+pub struct StageKernels {
+    factor: for<'s, 'w> fn(&'s mut [StageWork<'w>], Option<f64>) -> Result<bool, usize>,
+    solve: for<'s, 'w> fn(&'s mut [StageWork<'w>]),
+    sizes: Option<(usize, usize)>,
+}
+
+impl StageKernels {
+    /// The recursion for any stage sizes.
+    pub const fn general() -> Self {
+        StageKernels { factor: factor_with::<0, 0>, solve: solve_with::<0, 0>, sizes: None }
+    }
+
+    /// The recursion compiled for stages with `NX` states and `NU` inputs (both positive).
+    pub const fn sized<const NX: usize, const NU: usize>() -> Self {
+        const { assert!(NX > 0 && NU > 0, "StageKernels::sized needs NX > 0 and NU > 0") };
+        StageKernels { factor: factor_with::<NX, NU>, solve: solve_with::<NX, NU>, sizes: Some((NX, NU)) }
+    }
+
+    /// `(nx, nu)` of a sized recursion, `None` for the general one.
+    pub const fn sizes(&self) -> Option<(usize, usize)> {
+        self.sizes
+    }
+}
+
+/// The Riccati passes on the solver's stages (their lifetime a parameter of the function
+/// pointer, not of the `StageKernels` value).
+fn factor_with<const NX: usize, const NU: usize>(st: &mut [StageWork<'_>], reduced: Option<f64>) -> Result<bool, usize> {
+    riccati::factor::<_, NX, NU>(st, reduced)
+}
+
+fn solve_with<const NX: usize, const NU: usize>(st: &mut [StageWork<'_>]) {
+    riccati::solve::<_, NX, NU>(st)
+}
+
+impl Default for StageKernels {
+    fn default() -> Self {
+        Self::general()
+    }
+}
+
+impl fmt::Debug for StageKernels {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("StageKernels").field("sizes", &self.sizes).finish()
+    }
+}
 
 #[cfg(feature = "alloc")]
 impl QpSolverIn<'static> {
@@ -492,6 +549,7 @@ impl<'a> QpSolverIn<'a> {
             cost_scale: 1.0,
             crossed: false,
             warm_duals: false,
+            kernels: StageKernels::general(),
             #[cfg(feature = "alloc")]
             _owned: None,
         }
@@ -533,6 +591,17 @@ impl<'a> QpSolverIn<'a> {
         let n = qp.stages.len().saturating_sub(1);
         let _ = QpSolverIn::build(&mut a, qp.nx, n, |k| qp.stages.get(k).map_or((0, 0), |s| (s.nu, s.ng)), QpSettings::default());
         a.used()
+    }
+
+    /// Uses `kernels` for the Riccati recursion from the next solve on (the results do not
+    /// change, see [`StageKernels`]).
+    pub fn set_stage_kernels(&mut self, kernels: StageKernels) {
+        self.kernels = kernels;
+    }
+
+    /// The Riccati recursion in use.
+    pub fn stage_kernels(&self) -> StageKernels {
+        self.kernels
     }
 
     /// The settings in use.
@@ -669,7 +738,7 @@ impl<'a> QpSolverIn<'a> {
             it += 1;
             self.weights();
             let reduced = (self.settings.regularization == Regularization::Reduced).then_some(self.settings.reg_eps);
-            if riccati::factor(&mut self.st, reduced).is_err() {
+            if (self.kernels.factor)(&mut self.st, reduced).is_err() {
                 if polishing {
                     // The saved iterate is still the current one (nothing was updated).
                     report.status = QpStatus::Solved;
@@ -1328,7 +1397,7 @@ impl<'a> QpSolverIn<'a> {
             }
             w.rows.mul_t_add(w.qp.cd, &cond.q_row[nz..], gc);
         }
-        riccati::solve(&mut self.st);
+        (self.kernels.solve)(&mut self.st);
         for w in self.st.iter_mut() {
             let (ng, nz, m) = (w.ng, w.nz, w.m);
             let (it, res, cond, side, step) = (&w.it, &w.res, &mut w.cond, &w.side, &mut w.step);

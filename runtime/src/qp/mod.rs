@@ -399,4 +399,4 @@ mod regularize;
 mod riccati;
 mod rows;
 
-pub use ipm::{QpDims, QpSolver, QpSolverIn};
+pub use ipm::{QpDims, QpSolver, QpSolverIn, StageKernels};

@@ -104,7 +104,11 @@ const SHIFT_GROWTH: f64 = 4.0;
 /// correction). The shift is added to the stage's input block of the Hessian for the rest of
 /// the QP solve: the QP solved is then the convexified one, so the interior-point iteration
 /// converges as on a convex QP. Returns whether any stage was shifted.
-pub(crate) fn factor<'a, S: LqAccess<'a>>(st: &mut [S], reduced: Option<f64>) -> Result<bool, usize> {
+///
+/// `NX`, `NU` (0: none): stages of exactly these sizes run a copy of the pass compiled for
+/// them (every loop bound a constant: unrolled, no bounds checks); the operations and their
+/// order are those of the general copy, so the results are bit for bit the same.
+pub(crate) fn factor<'a, S: LqAccess<'a>, const NX: usize, const NU: usize>(st: &mut [S], reduced: Option<f64>) -> Result<bool, usize> {
     let n = st.len() - 1;
     let mut shifted = false;
     {
@@ -117,47 +121,84 @@ pub(crate) fn factor<'a, S: LqAccess<'a>>(st: &mut [S], reduced: Option<f64>) ->
         let (cur, next) = st.split_at_mut(k + 1);
         let (ab, s, _, _) = cur[k].parts();
         let next = next[0].lq();
-        let p_next = &next.pm;
-        let (nx, nu, nz) = (s.nx, s.nu, s.nz);
-        if next.lp_ok {
-            // Square-root form: with P = Lp Lp^T, M = Lp^T [A B] and Hc += M^T M, a Gram
-            // matrix, so the added curvature stays PSD in floating point even when the barrier
-            // weights make P huge (the explicit product loses definiteness there).
-            la::gemm_tn(nx, nz, nx, 1.0, next.lp, ab, 0.0, s.pab);
-            la::syrk_tn(nz, nx, 1.0, s.pab, s.hc);
+        let r = if NX > 0 && NU > 0 && s.nx == NX && s.nu == NU && next.nx == NX {
+            factor_stage::<true>(NX, NU, k, ab, s, next, reduced)
         } else {
-            // P is only semidefinite: pab = P [A B];  Hc += [A B]^T pab.
-            la::gemm_nn(nx, nz, nx, 1.0, p_next, ab, 0.0, s.pab);
-            la::gemm_tn_sym(nz, nx, ab, s.pab, s.hc);
+            factor_stage::<false>(s.nx, s.nu, k, ab, s, next, reduced)
+        };
+        if r.map_err(|_| k)? {
+            shifted = true;
         }
-        copy_block(&s.hc[..nz * nz], nz, nx, nx, nu, nu, s.lr);
-        if let Some(eps) = reduced {
-            if factor_shifted(s, eps).map_err(|_| k)? {
-                shifted = true;
-            }
-        } else if la::cholesky(nu, s.lr).is_err() {
-            // Rounding in huge barrier weights can cost definiteness of a block that is PD in
-            // exact arithmetic: retry once with a tiny relative shift (iterative refinement
-            // in the IPM removes the perturbation from the step).
-            let mut dmax: f64 = 1.0;
+    }
+    Ok(shifted)
+}
+
+/// One stage of the matrix pass; `FIXED`: `nx`, `nu` are the constants of a sized copy (both
+/// positive), whose kernels are inlined with them.
+#[inline(always)]
+fn factor_stage<const FIXED: bool>(nx: usize, nu: usize, k: usize, ab: &[f64], s: &mut LqStage<'_>, next: &LqStage<'_>, reduced: Option<f64>) -> Result<bool, ()> {
+    let nz = nx + nu;
+    let mut shifted = false;
+    let (ab, hc, pab) = (&ab[..nx * nz], &mut s.hc[..nz * nz], &mut s.pab[..nx * nz]);
+    if next.lp_ok {
+        // Square-root form: with P = Lp Lp^T, M = Lp^T [A B] and Hc += M^T M, a Gram
+        // matrix, so the added curvature stays PSD in floating point even when the barrier
+        // weights make P huge (the explicit product loses definiteness there).
+        let lp = &next.lp[..nx * nx];
+        if FIXED {
+            la::gemm_tn_k(nx, nz, nx, 1.0, lp, ab, 0.0, pab);
+            la::syrk_tn_k(nz, nx, 1.0, pab, hc);
+        } else {
+            la::gemm_tn(nx, nz, nx, 1.0, lp, ab, 0.0, pab);
+            la::syrk_tn(nz, nx, 1.0, pab, hc);
+        }
+    } else {
+        // P is only semidefinite: pab = P [A B];  Hc += [A B]^T pab.
+        let pm = &next.pm[..nx * nx];
+        if FIXED {
+            la::gemm_nn_k(nx, nz, nx, 1.0, pm, ab, 0.0, pab);
+            la::gemm_tn_sym_k(nz, nx, ab, pab, hc);
+        } else {
+            la::gemm_nn(nx, nz, nx, 1.0, pm, ab, 0.0, pab);
+            la::gemm_tn_sym(nz, nx, ab, pab, hc);
+        }
+    }
+    copy_block(&s.hc[..nz * nz], nz, nx, nx, nu, nu, s.lr);
+    let chol = |n: usize, a: &mut [f64]| if FIXED { la::cholesky_k(n, &mut a[..n * n]) } else { la::cholesky(n, a) };
+    if let Some(eps) = reduced {
+        if factor_shifted(s, eps)? {
+            shifted = true;
+        }
+    } else if chol(nu, s.lr).is_err() {
+        // Rounding in huge barrier weights can cost definiteness of a block that is PD in
+        // exact arithmetic: retry once with a tiny relative shift (iterative refinement
+        // in the IPM removes the perturbation from the step).
+        let mut dmax: f64 = 1.0;
+        for i in 0..nu {
+            dmax = dmax.max(la::abs(s.hc[(nx + i) + (nx + i) * nz]));
+        }
+        for j in 0..nu {
             for i in 0..nu {
-                dmax = dmax.max(la::abs(s.hc[(nx + i) + (nx + i) * nz]));
+                s.lr[i + j * nu] = s.hc[(nx + i) + (nx + j) * nz];
             }
-            for j in 0..nu {
-                for i in 0..nu {
-                    s.lr[i + j * nu] = s.hc[(nx + i) + (nx + j) * nz];
-                }
-                s.lr[j + j * nu] += FACTOR_SHIFT * dmax;
-            }
-            la::cholesky(nu, s.lr).map_err(|_| k)?;
+            s.lr[j + j * nu] += FACTOR_SHIFT * dmax;
         }
-        copy_block(&s.hc[..nz * nz], nz, nx, 0, nu, nx, s.ym);
+        la::cholesky(nu, s.lr).map_err(|_| ())?;
+    }
+    copy_block(&s.hc[..nz * nz], nz, nx, 0, nu, nx, s.ym);
+    if FIXED {
+        la::trsm_lln_k(nu, nx, &s.lr[..nu * nu], &mut s.ym[..nu * nx]);
+    } else {
         la::trsm_lln(nu, nx, s.lr, s.ym);
-        if k > 0 {
-            copy_block(&s.hc[..nz * nz], nz, 0, 0, nx, nx, s.pm);
+    }
+    if k > 0 {
+        copy_block(&s.hc[..nz * nz], nz, 0, 0, nx, nx, s.pm);
+        if FIXED {
+            la::syrk_tn_k(nx, nu, -1.0, &s.ym[..nu * nx], &mut s.pm[..nx * nx]);
+        } else {
             la::syrk_tn(nx, nu, -1.0, s.ym, s.pm);
-            factor_p(s, reduced.is_some());
         }
+        factor_p(s, reduced.is_some());
     }
     Ok(shifted)
 }
@@ -244,27 +285,24 @@ fn factor_p(s: &mut LqStage<'_>, indefinite_ok: bool) {
     s.lp_ok = s.lp.iter().all(|v| v.is_finite());
 }
 
-/// Vector pass and forward substitution: from `gc` and `rb` writes `dz` and `dpi`.
-pub(crate) fn solve<'a, S: LqAccess<'a>>(st: &mut [S]) {
+/// Vector pass and forward substitution: from `gc` and `rb` writes `dz` and `dpi`
+/// (`NX`, `NU`: sized copies as in [`factor`]).
+pub(crate) fn solve<'a, S: LqAccess<'a>, const NX: usize, const NU: usize>(st: &mut [S]) {
     let n = st.len() - 1;
     {
         let (_, s, _, _) = st[n].parts();
         let nx = s.nx;
         s.pv[..nx].copy_from_slice(&s.gc[..nx]);
     }
+    let sized = |s: &LqStage<'_>| NX > 0 && NU > 0 && s.nx == NX && s.nu == NU;
     for k in (0..n).rev() {
         let (cur, next) = st.split_at_mut(k + 1);
         let (ab, s, _, _) = cur[k].parts();
         let nxt = next[0].lq();
-        let (nx, nu, nz) = (s.nx, s.nu, s.nz);
-        // tmp = P_{k+1} rb_k + p_{k+1};  gbar = gc + [A B]^T tmp.
-        // (the `_from` kernels: a copy of the base vector, then `y += ...`, in one pass)
-        la::gemv_n_from(nx, nx, 1.0, nxt.pm, s.rb, &nxt.pv[..nx], s.tmp);
-        la::gemv_t_from(nx, nz, 1.0, ab, s.tmp, &s.gc[..nz], s.gbar);
-        s.yv[..nu].copy_from_slice(&s.gbar[nx..nz]);
-        la::trsv_ln(nu, s.lr, s.yv);
-        if k > 0 {
-            la::gemv_t_from(nu, nx, -1.0, s.ym, s.yv, &s.gbar[..nx], s.pv);
+        if sized(s) && nxt.nx == NX {
+            backward_stage::<true>(NX, NU, k, ab, s, nxt);
+        } else {
+            backward_stage::<false>(s.nx, s.nu, k, ab, s, nxt);
         }
     }
     // Forward: dx_0 = 0 (x_0 is fixed); du = -Lr^{-T} (Y dx + y); dx+ = [A B] dz + rb.
@@ -276,14 +314,63 @@ pub(crate) fn solve<'a, S: LqAccess<'a>>(st: &mut [S]) {
         let (cur, next) = st.split_at_mut(k + 1);
         let (ab, s, dz, dpi) = cur[k].parts();
         let (_, nxt, dz_next, _) = next[0].parts();
-        let (nx, nu, nz) = (s.nx, s.nu, s.nz);
+        if sized(s) && nxt.nx == NX {
+            forward_stage::<true>(NX, NU, ab, s, nxt, dz, dz_next, dpi);
+        } else {
+            forward_stage::<false>(s.nx, s.nu, ab, s, nxt, dz, dz_next, dpi);
+        }
+    }
+}
+
+/// Stage k of the backward vector pass (`FIXED`: `nx`, `nu` are a sized copy's constants).
+#[inline(always)]
+fn backward_stage<const FIXED: bool>(nx: usize, nu: usize, k: usize, ab: &[f64], s: &mut LqStage<'_>, nxt: &LqStage<'_>) {
+    let nz = nx + nu;
+    // tmp = P_{k+1} rb_k + p_{k+1};  gbar = gc + [A B]^T tmp.
+    // (the `_from` kernels: a copy of the base vector, then `y += ...`, in one pass)
+    if FIXED {
+        la::gemv_n_from_k(nx, nx, 1.0, &nxt.pm[..nx * nx], &s.rb[..nx], &nxt.pv[..nx], &mut s.tmp[..nx]);
+        la::gemv_t_into(nx, nz, 1.0, &ab[..nx * nz], &s.tmp[..nx], 1.0, &s.gc[..nz], &mut s.gbar[..nz]);
+    } else {
+        la::gemv_n_from(nx, nx, 1.0, nxt.pm, s.rb, &nxt.pv[..nx], s.tmp);
+        la::gemv_t_from(nx, nz, 1.0, ab, s.tmp, &s.gc[..nz], s.gbar);
+    }
+    s.yv[..nu].copy_from_slice(&s.gbar[nx..nz]);
+    if FIXED {
+        la::trsv_ln_k(nu, &s.lr[..nu * nu], &mut s.yv[..nu]);
+    } else {
+        la::trsv_ln(nu, s.lr, s.yv);
+    }
+    if k > 0 {
+        if FIXED {
+            la::gemv_t_into(nu, nx, -1.0, &s.ym[..nu * nx], &s.yv[..nu], 1.0, &s.gbar[..nx], &mut s.pv[..nx]);
+        } else {
+            la::gemv_t_from(nu, nx, -1.0, s.ym, s.yv, &s.gbar[..nx], s.pv);
+        }
+    }
+}
+
+/// Stage k of the forward substitution (`FIXED` as in [`backward_stage`]).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn forward_stage<const FIXED: bool>(nx: usize, nu: usize, ab: &[f64], s: &mut LqStage<'_>, nxt: &LqStage<'_>, dz: &mut [f64], dz_next: &mut [f64], dpi: &mut [f64]) {
+    let nz = nx + nu;
+    if FIXED {
+        la::gemv_n_from_k(nu, nx, 1.0, &s.ym[..nu * nx], &dz[..nx], &s.yv[..nu], &mut s.tmpu[..nu]);
+        la::trsv_lt_k(nu, &s.lr[..nu * nu], &mut s.tmpu[..nu]);
+    } else {
         la::gemv_n_from(nu, nx, 1.0, s.ym, &dz[..nx], &s.yv[..nu], s.tmpu);
         la::trsv_lt(nu, s.lr, s.tmpu);
-        for i in 0..nu {
-            dz[nx + i] = -s.tmpu[i];
-        }
+    }
+    for i in 0..nu {
+        dz[nx + i] = -s.tmpu[i];
+    }
+    // dx_{k+1} = [A B] dz + rb;  dpi_k = P_{k+1} dx_{k+1} + p_{k+1}  (stationarity in x_{k+1}).
+    if FIXED {
+        la::gemv_n_from_k(nx, nz, 1.0, &ab[..nx * nz], &dz[..nz], &s.rb[..nx], &mut dz_next[..nx]);
+        la::gemv_n_from_k(nx, nx, 1.0, &nxt.pm[..nx * nx], &dz_next[..nx], &nxt.pv[..nx], &mut dpi[..nx]);
+    } else {
         la::gemv_n_from(nx, nz, 1.0, ab, dz, &s.rb[..nx], &mut dz_next[..nx]);
-        // dpi_k = P_{k+1} dx_{k+1} + p_{k+1}  (stationarity in x_{k+1}).
         la::gemv_n_from(nx, nx, 1.0, nxt.pm, &dz_next[..nx], &nxt.pv[..nx], dpi);
     }
 }

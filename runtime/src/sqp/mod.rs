@@ -174,7 +174,8 @@ impl<'a, K: OcpKernels, C: Clock> SqpSolverIn<'a, K, C> {
         let qp_settings = settings.effective_qp_settings(&info.dims);
         qp_settings.validate()?;
         let mut a = crate::mem::Arena::new(block);
-        let ws = SqpWorkspace::build(&mut a, info.dims, qp_settings);
+        let mut ws = SqpWorkspace::build(&mut a, info.dims, qp_settings);
+        ws.qp_solver.set_stage_kernels(kernels.stage_kernels());
         let log = a.slice(settings.max_iter.saturating_add(1), IterationRecord::default());
         a.finish().map_err(SqpError::Memory)?;
         Ok(SqpSolverIn {
