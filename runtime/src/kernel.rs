@@ -158,7 +158,7 @@ pub trait OcpKernels {
     fn info(&self) -> &ModelInfo;
 
     /// The QP's Riccati recursion for this model: generated models return the copy compiled
-    /// for their own stage sizes, `StageKernels::sized::<NX, NU>()` (the sizes are known when
+    /// for their own stage sizes, `StageKernels::sized::<NX, NU, NH>()` (the sizes are known when
     /// the bindings are generated); the default is the general one. Both give the same
     /// results; the sized one is faster.
     fn stage_kernels(&self) -> crate::qp::StageKernels {

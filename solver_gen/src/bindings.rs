@@ -408,7 +408,7 @@ pub fn model_module(m: &Manifest) -> Result<TokenStream, Error> {
     let stage_kernels = if nx > 0 && nu > 0 {
         quote! {
             fn stage_kernels(&self) -> ::mpc_runtime::StageKernels {
-                ::mpc_runtime::StageKernels::sized::<NX, NU>()
+                ::mpc_runtime::StageKernels::sized::<NX, NU, NH>()
             }
         }
     } else {

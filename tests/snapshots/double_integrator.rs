@@ -419,6 +419,9 @@ pub mod double_integrator {
         fn info(&self) -> &ModelInfo {
             &INFO
         }
+        fn stage_kernels(&self) -> ::mpc_runtime::StageKernels {
+            ::mpc_runtime::StageKernels::sized::<NX, NU, NH>()
+        }
         fn dynamics(
             &mut self,
             x: &[f64],

@@ -439,46 +439,71 @@ pub struct QpSolverIn<'a> {
 /// A [`QpSolverIn`] in its own heap block.
 pub type QpSolver = QpSolverIn<'static>;
 
-/// The Riccati recursion a solver runs: a copy compiled for one model's stage sizes
+/// The interior-point iteration a solver runs: a copy compiled for one model's stage sizes
 /// ([`StageKernels::sized`]; generated solvers pass theirs through
 /// [`OcpKernels::stage_kernels`](crate::OcpKernels::stage_kernels)) or the general one.
 ///
-/// Both give bit-for-bit the same results (the sized copy performs the same operations in the
-/// same order, with every loop bound a constant); the sized one is faster, and applies to the
-/// stages of exactly its sizes (the terminal stage and any other take the general one).
+/// Both give bit-for-bit the same results: the sized copy performs the same operations in the
+/// same order, with every loop bound of its stages a constant (the Riccati recursion and the
+/// per-stage passes unrolled, without bounds checks). It applies to the stages of exactly its
+/// sizes; the terminal stage and any other take the general code.
 #[derive(Clone, Copy)]
 pub struct StageKernels {
-    factor: for<'s, 'w> fn(&'s mut [StageWork<'w>], Option<f64>) -> Result<bool, usize>,
-    solve: for<'s, 'w> fn(&'s mut [StageWork<'w>]),
-    sizes: Option<(usize, usize)>,
+    solve: for<'s, 'w> fn(&'s mut QpSolverIn<'w>) -> Result<QpReport, QpError>,
+    sizes: Option<(usize, usize, usize)>,
 }
 
 impl StageKernels {
-    /// The recursion for any stage sizes.
+    /// The iteration for any stage sizes.
     pub const fn general() -> Self {
-        StageKernels { factor: factor_with::<0, 0>, solve: solve_with::<0, 0>, sizes: None }
+        StageKernels { solve: solve_with::<0, 0, 0>, sizes: None }
     }
 
-    /// The recursion compiled for stages with `NX` states and `NU` inputs (both positive).
-    pub const fn sized<const NX: usize, const NU: usize>() -> Self {
+    /// The iteration compiled for stages with `NX` states, `NU` inputs (both positive) and
+    /// `NG` general rows.
+    pub const fn sized<const NX: usize, const NU: usize, const NG: usize>() -> Self {
         const { assert!(NX > 0 && NU > 0, "StageKernels::sized needs NX > 0 and NU > 0") };
-        StageKernels { factor: factor_with::<NX, NU>, solve: solve_with::<NX, NU>, sizes: Some((NX, NU)) }
+        StageKernels { solve: solve_with::<NX, NU, NG>, sizes: Some((NX, NU, NG)) }
     }
 
-    /// `(nx, nu)` of a sized recursion, `None` for the general one.
-    pub const fn sizes(&self) -> Option<(usize, usize)> {
+    /// `(nx, nu, ng)` of a sized iteration, `None` for the general one.
+    pub const fn sizes(&self) -> Option<(usize, usize, usize)> {
         self.sizes
     }
 }
 
-/// The Riccati passes on the solver's stages (their lifetime a parameter of the function
-/// pointer, not of the `StageKernels` value).
-fn factor_with<const NX: usize, const NU: usize>(st: &mut [StageWork<'_>], reduced: Option<f64>) -> Result<bool, usize> {
-    riccati::factor::<_, NX, NU>(st, reduced)
+/// The iteration on a solver (its lifetime a parameter of the function pointer, not of the
+/// `StageKernels` value).
+fn solve_with<const NX: usize, const NU: usize, const NG: usize>(qp: &mut QpSolverIn<'_>) -> Result<QpReport, QpError> {
+    qp.solve_sized::<NX, NU, NG>()
 }
 
-fn solve_with<const NX: usize, const NU: usize>(st: &mut [StageWork<'_>]) {
-    riccati::solve::<_, NX, NU>(st)
+/// Whether stage `w` has the sizes of the sized copy `<NX, NU, NG>` (never for `NX = 0`).
+#[inline(always)]
+fn is_sized<const NX: usize, const NU: usize, const NG: usize>(w: &StageWork<'_>) -> bool {
+    NX > 0 && NU > 0 && w.nx == NX && w.nu == NU && w.ng == NG
+}
+
+/// [`with_sizes`] for a shared stage.
+#[inline(always)]
+fn with_sizes_ref<const NX: usize, const NU: usize, const NG: usize, R>(w: &StageWork<'_>, f: impl FnOnce(&StageWork<'_>, usize, usize) -> R) -> R {
+    if is_sized::<NX, NU, NG>(w) {
+        f(w, NX + NU, NG)
+    } else {
+        f(w, w.nz, w.ng)
+    }
+}
+
+/// `f(w, nz, ng)` with the stage's `nz = nx + nu` and `ng`: compile-time constants on a stage
+/// of the sized copy's sizes (`f` is inlined into both branches).
+#[inline(always)]
+fn with_sizes<const NX: usize, const NU: usize, const NG: usize, R>(w: &mut StageWork<'_>, f: impl FnOnce(&mut StageWork<'_>, usize, usize) -> R) -> R {
+    if is_sized::<NX, NU, NG>(w) {
+        f(w, NX + NU, NG)
+    } else {
+        let (nz, ng) = (w.nz, w.ng);
+        f(w, nz, ng)
+    }
 }
 
 impl Default for StageKernels {
@@ -651,6 +676,12 @@ impl<'a> QpSolverIn<'a> {
     /// Solves the QP held in the solver's block (assembled there by the SQP), starting from
     /// the iterate in the block when `settings.warm_start`; the solution is the iterate.
     pub(crate) fn solve_in_place(&mut self) -> Result<QpReport, QpError> {
+        (self.kernels.solve)(self)
+    }
+
+    /// [`solve_in_place`](Self::solve_in_place) with the passes of stages of sizes
+    /// `(NX, NU, NG)` compiled for them (`NX = 0`: the general code only).
+    fn solve_sized<const NX: usize, const NU: usize, const NG: usize>(&mut self) -> Result<QpReport, QpError> {
         for (index, v) in self.x0.iter().enumerate() {
             if !v.is_finite() {
                 return Err(QpError::NonFinite { stage: 0, what: "x0", index });
@@ -679,14 +710,14 @@ impl<'a> QpSolverIn<'a> {
         // End-game state: `Some((mu of the saved iterate, end-game iterations done))`.
         let mut polish: Option<(f64, usize)> = None;
         loop {
-            let r = self.residuals();
+            let r = self.residuals::<NX, NU, NG>();
             let s = &self.settings;
             let feasible = r.finite && r.stat <= s.tol_stat && r.eq <= s.tol_eq && r.ineq <= s.tol_ineq;
             if let Some((best_mu, done)) = polish {
                 if !(feasible && r.mu < best_mu) {
                     // The end-game step made things worse: return the last accepted iterate.
                     self.restore_iterate();
-                    self.residuals();
+                    self.residuals::<NX, NU, NG>();
                     report.iterations = it;
                     report.status = QpStatus::Solved;
                     break;
@@ -736,9 +767,9 @@ impl<'a> QpSolverIn<'a> {
                 break;
             }
             it += 1;
-            self.weights();
+            self.weights::<NX, NU, NG>();
             let reduced = (self.settings.regularization == Regularization::Reduced).then_some(self.settings.reg_eps);
-            if (self.kernels.factor)(&mut self.st, reduced).is_err() {
+            if riccati::factor::<_, NX, NU>(&mut self.st, reduced).is_err() {
                 if polishing {
                     // The saved iterate is still the current one (nothing was updated).
                     report.status = QpStatus::Solved;
@@ -749,13 +780,13 @@ impl<'a> QpSolverIn<'a> {
             }
             let alpha = if self.ncomp == 0 {
                 // No inequalities: one Newton step solves the equality-constrained QP.
-                self.newton_step(Some((0.0, false)));
+                self.newton_step::<NX, NU, NG>(Some((0.0, false)));
                 1.0
             } else {
                 // Predictor (affine scaling) direction.
-                self.newton_step(Some((0.0, false)));
-                let a_aff = self.step_length(1.0);
-                let mu_aff = self.mu_after(a_aff);
+                self.newton_step::<NX, NU, NG>(Some((0.0, false)));
+                let a_aff = self.step_length::<NX, NU, NG>(1.0);
+                let mu_aff = self.mu_after::<NX, NU, NG>(a_aff);
                 let sigma = {
                     let ratio = (mu_aff / r.mu).clamp(0.0, 1.0);
                     ratio * ratio * ratio
@@ -771,16 +802,16 @@ impl<'a> QpSolverIn<'a> {
                     // reaches the boundary before the residuals vanish and the steps collapse.
                     target = target.max(LAG_HOLD * r.mu);
                 }
-                self.newton_step(Some((target, true)));
-                self.refine_all(r.stat, refine_passes);
-                let mut a = self.step_length(TAU);
+                self.newton_step::<NX, NU, NG>(Some((target, true)));
+                self.refine_all::<NX, NU, NG>(r.stat, refine_passes);
+                let mut a = self.step_length::<NX, NU, NG>(TAU);
                 if a < CORRECTOR_GUARD * a_aff {
                     // The second-order term hurt (it can near the solution): take the centred
                     // Newton direction without it (`refine` overwrote the residuals).
-                    self.residuals();
-                    self.newton_step(Some((target, false)));
-                    self.refine_all(r.stat, refine_passes);
-                    a = self.step_length(TAU);
+                    self.residuals::<NX, NU, NG>();
+                    self.newton_step::<NX, NU, NG>(Some((target, false)));
+                    self.refine_all::<NX, NU, NG>(r.stat, refine_passes);
+                    a = self.step_length::<NX, NU, NG>(TAU);
                 }
                 a
             };
@@ -789,7 +820,7 @@ impl<'a> QpSolverIn<'a> {
             } else {
                 stalled = 0;
             }
-            self.update(alpha);
+            self.update::<NX, NU, NG>(alpha);
         }
         report.objective = self.objective();
         Ok(report)
@@ -1045,7 +1076,7 @@ impl<'a> QpSolverIn<'a> {
     }
 
     /// Residuals of the KKT conditions at the current iterate (on the unscaled problem).
-    fn residuals(&mut self) -> Residuals {
+    fn residuals<const NX: usize, const NU: usize, const NG: usize>(&mut self) -> Residuals {
         let nx = self.nx;
         let n = self.st.len() - 1;
         let mut r = Residuals { finite: true, ..Residuals::default() };
@@ -1058,7 +1089,8 @@ impl<'a> QpSolverIn<'a> {
             let (cur, next) = self.st.split_at_mut(k + 1);
             let (prev, w) = cur.split_at_mut(k);
             let w = &mut w[0];
-            let (ng, nz, m) = (w.ng, w.nz, w.m);
+            with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
+            let m = nz + ng;
             let (it, side, res, cond, qp, lq, rows) = (&w.it, &w.side, &mut w.res, &mut w.cond, &w.qp, &mut w.lq, &mut w.rows);
             let z = &it.z[..nz];
             let (t_u, t_l, lam_u, lam_l) = (&it.t_u[..m], &it.t_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
@@ -1207,6 +1239,7 @@ impl<'a> QpSolverIn<'a> {
                     }
                 }
             }
+            });
         }
         r.ineq = ineq;
         r.ynorm = ynorm;
@@ -1232,9 +1265,10 @@ impl<'a> QpSolverIn<'a> {
     }
 
     /// Barrier weights of every side, condensed Hessian `Hc = H + sum W a a^T`.
-    fn weights(&mut self) {
+    fn weights<const NX: usize, const NU: usize, const NG: usize>(&mut self) {
         for w in self.st.iter_mut() {
-            let (ng, nz, m) = (w.ng, w.nz, w.m);
+            with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
+            let m = nz + ng;
             // Slices bound to locals of their exact lengths (no reloads, no bounds checks);
             // the arithmetic is that of the indexed loops.
             let (it, side, cond) = (&w.it, &w.side, &mut w.cond);
@@ -1290,6 +1324,7 @@ impl<'a> QpSolverIn<'a> {
             }
             // `lq.pab` is the factorisation's scratch, free until the next factorisation.
             w.rows.syrk_diag(w.qp.cd, &w.cond.w_row[nz..], w.lq.hc, w.lq.pab);
+            });
         }
     }
 
@@ -1298,8 +1333,7 @@ impl<'a> QpSolverIn<'a> {
     /// rows `q` of [`newton_step`](Self::newton_step) (each entry's operations and their
     /// order are those of two separate loops: the right-hand sides, then `q`).
     #[inline(always)]
-    fn comp_rhs_stage<const CORR: bool>(w: &mut StageWork<'_>, target: f64) {
-        let (m, ng) = (w.m, w.ng);
+    fn comp_rhs_stage<const CORR: bool>(w: &mut StageWork<'_>, target: f64, m: usize, ng: usize) {
         let (it, st, side, res, cond) = (&w.it, &w.step, &w.side, &mut w.res, &mut w.cond);
         let (t_u, t_l, lam_u, lam_l) = (&it.t_u[..m], &it.t_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
         let (dt_u, dt_l, dlam_u, dlam_l) = (&st.t_u[..m], &st.t_l[..m], &st.lam_u[..m], &st.lam_l[..m]);
@@ -1338,13 +1372,14 @@ impl<'a> QpSolverIn<'a> {
     /// `rhs = Some((target, corrector))` first forms the complementarity right-hand sides
     /// (`t lam - target`, plus `dt dlam` of the predictor step when `corrector`) in the same
     /// pass; `None` (refinement) uses those in `res`.
-    fn newton_step(&mut self, rhs: Option<(f64, bool)>) {
+    fn newton_step<const NX: usize, const NU: usize, const NG: usize>(&mut self, rhs: Option<(f64, bool)>) {
         for w in self.st.iter_mut() {
+            with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
+            let m = nz + ng;
             match rhs {
-                Some((target, false)) => Self::comp_rhs_stage::<false>(w, target),
-                Some((target, true)) => Self::comp_rhs_stage::<true>(w, target),
+                Some((target, false)) => Self::comp_rhs_stage::<false>(w, target, m, ng),
+                Some((target, true)) => Self::comp_rhs_stage::<true>(w, target, m, ng),
                 None => {
-                    let m = w.m;
                     let (it, res, cond) = (&w.it, &w.res, &mut w.cond);
                     let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[..m], &it.lam_l[..m], &res.r_tu[..m], &res.r_tl[..m]);
                     let (c_u, c_l, inv_tu, inv_tl) = (&res.c_u[..m], &res.c_l[..m], &cond.inv_tu[..m], &cond.inv_tl[..m]);
@@ -1355,7 +1390,6 @@ impl<'a> QpSolverIn<'a> {
                     }
                 }
             }
-            let (ng, nz, m) = (w.ng, w.nz, w.m);
             let (it, res, cond, side) = (&w.it, &w.res, &mut w.cond, &w.side);
             {
                 let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[nz..m], &it.lam_l[nz..m], &res.r_tu[nz..m], &res.r_tl[nz..m]);
@@ -1396,10 +1430,12 @@ impl<'a> QpSolverIn<'a> {
                 *g = r + q;
             }
             w.rows.mul_t_add(w.qp.cd, &cond.q_row[nz..], gc);
+            });
         }
-        (self.kernels.solve)(&mut self.st);
+        riccati::solve::<_, NX, NU>(&mut self.st);
         for w in self.st.iter_mut() {
-            let (ng, nz, m) = (w.ng, w.nz, w.m);
+            with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
+            let m = nz + ng;
             let (it, res, cond, side, step) = (&w.it, &w.res, &mut w.cond, &w.side, &mut w.step);
             // Box rows are `dz` itself: only the general rows are formed (no small memcpy).
             let rowv = &mut cond.rowv[..m];
@@ -1455,6 +1491,7 @@ impl<'a> QpSolverIn<'a> {
                 [ds_u, ds_l],
                 [dt_gu, dt_gl, dlam_gu, dlam_gl],
             );
+            });
         }
     }
 
@@ -1462,7 +1499,7 @@ impl<'a> QpSolverIn<'a> {
     /// system are re-evaluated with the computed step and the defect is solved for with the
     /// same factorisation. Large barrier weights on active constraints make the condensed
     /// system ill-conditioned near the solution; this recovers the lost digits.
-    fn refine(&mut self, thresh: f64) -> bool {
+    fn refine<const NX: usize, const NU: usize, const NG: usize>(&mut self, thresh: f64) -> bool {
         let mut defect: f64 = 0.0;
         let n = self.st.len() - 1;
         let nx = self.nx;
@@ -1470,7 +1507,8 @@ impl<'a> QpSolverIn<'a> {
             let (cur, _) = self.st.split_at_mut(k + 1);
             let (prev, w) = cur.split_at_mut(k);
             let w = &mut w[0];
-            let (ng, nz, m) = (w.ng, w.nz, w.m);
+            with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
+            let m = nz + ng;
             {
                 let (q_row, dlam_u, dlam_l) = (&mut w.cond.q_row[..m], &w.step.lam_u[..m], &w.step.lam_l[..m]);
                 for i in 0..m {
@@ -1522,6 +1560,7 @@ impl<'a> QpSolverIn<'a> {
             w.res.c_sl.iter_mut().for_each(|v| *v = 0.0);
             w.res.c_su.iter_mut().for_each(|v| *v = 0.0);
             w.lq.rb.iter_mut().for_each(|v| *v = 0.0);
+            });
         }
         if !(defect > thresh) {
             return false;
@@ -1529,7 +1568,7 @@ impl<'a> QpSolverIn<'a> {
         for w in self.st.iter_mut() {
             w.bk.copy_from(&w.step);
         }
-        self.newton_step(None);
+        self.newton_step::<NX, NU, NG>(None);
         for w in self.st.iter_mut() {
             w.step.add(&w.bk);
         }
@@ -1537,16 +1576,16 @@ impl<'a> QpSolverIn<'a> {
     }
 
     /// Up to `MAX_REFINE` refinement passes, until the defect is far below `tol_stat`.
-    fn refine_all(&mut self, res_stat: f64, passes: usize) {
+    fn refine_all<const NX: usize, const NU: usize, const NG: usize>(&mut self, res_stat: f64, passes: usize) {
         // Only digits that matter: the defect must be small against the tolerance and against
         // the stationarity residual the step is meant to remove.
         let thresh = REFINE_FRACTION * self.settings.tol_stat.max(res_stat);
         for pass in 0..passes {
             if pass > 0 {
                 // `refine` replaced the residuals by the defect; restore them.
-                self.residuals();
+                self.residuals::<NX, NU, NG>();
             }
-            if !self.refine(thresh) {
+            if !self.refine::<NX, NU, NG>(thresh) {
                 break;
             }
         }
@@ -1570,7 +1609,7 @@ impl<'a> QpSolverIn<'a> {
     ///
     /// Only the active sides and the soft slacks in use are visited (index lists of `load`),
     /// upper sides first: the minimum of the same ratios as the masked row loop.
-    fn step_length(&self, frac: f64) -> f64 {
+    fn step_length<const NX: usize, const NU: usize, const NG: usize>(&self, frac: f64) -> f64 {
         #[inline(always)]
         fn ratio(mut amax: f64, on: &[usize], v: &[f64], dv: &[f64], lam: &[f64], dlam: &[f64]) -> f64 {
             for &i in on {
@@ -1597,10 +1636,11 @@ impl<'a> QpSolverIn<'a> {
     }
 
     /// Mean complementarity after a step of length `alpha` along the current direction.
-    fn mu_after(&self, alpha: f64) -> f64 {
+    fn mu_after<const NX: usize, const NU: usize, const NG: usize>(&self, alpha: f64) -> f64 {
         let mut c = 0.0;
         for w in self.st.iter() {
-            let (m, ng) = (w.m, w.ng);
+            with_sizes_ref::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
+            let m = nz + ng;
             let (it, st, side) = (&w.it, &w.step, &w.side);
             let (t_u, t_l, lam_u, lam_l) = (&it.t_u[..m], &it.t_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
             let (dt_u, dt_l, dlam_u, dlam_l) = (&st.t_u[..m], &st.t_l[..m], &st.lam_u[..m], &st.lam_l[..m]);
@@ -1620,11 +1660,12 @@ impl<'a> QpSolverIn<'a> {
                     c += (s_l[j] + alpha * ds_l[j]) * (lam_sl[j] + alpha * dlam_sl[j]);
                 }
             }
+            });
         }
         c / self.ncomp as f64
     }
 
-    fn update(&mut self, alpha: f64) {
+    fn update<const NX: usize, const NU: usize, const NG: usize>(&mut self, alpha: f64) {
         let axpy = |y: &mut [f64], x: &[f64]| {
             for (a, b) in y.iter_mut().zip(x) {
                 *a += alpha * b;

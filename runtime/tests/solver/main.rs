@@ -12,6 +12,7 @@ mod memory_block;
 mod qp_cases;
 mod qp_oracle;
 mod qp_reduced;
+mod qp_sized;
 mod sqp_cold_start;
 mod sqp_convergence;
 mod sqp_errors;
