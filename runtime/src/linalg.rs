@@ -183,6 +183,25 @@ fn dot_block<const P: usize, const Q: usize>(xs: [&[f64]; P], ys: [&[f64]; Q]) -
         c += 4;
     }
     let mut out = [[0.0f64; P]; Q];
+    if P * Q == 4 {
+        // Four dot products: their partial sums transposed into one vector per lane, so the
+        // tail terms and the final `(s0 + a1) + (a2 + a3)` of all four are lane-wise vector
+        // operations (each lane's operations are those of the scalar form below).
+        // entry e is (a, b) = (e % P, e / P)
+        let [l0, l1, l2, l3] = F4::transpose([acc[0][0], acc[1 / P][1 % P], acc[2 / P][2 % P], acc[3 / P][3 % P]]);
+        let mut s0 = l0;
+        for r in full..k {
+            let x = F4::set([xs[0][r], xs[1 % P][r], xs[2 % P][r], xs[3 % P][r]]);
+            let y = F4::set([ys[0][r], ys[1 / P][r], ys[2 / P][r], ys[3 / P][r]]);
+            s0 = s0.add_mul(x, y);
+        }
+        let [v0, v1, v2, v3] = s0.add(l1).add(l2.add(l3)).lanes();
+        out[0][0] = v0;
+        out[1 / P][1 % P] = v1;
+        out[2 / P][2 % P] = v2;
+        out[3 / P][3 % P] = v3;
+        return out;
+    }
     for b in 0..Q {
         for a in 0..P {
             let [a0, a1, a2, a3] = acc[b][a].lanes();
@@ -222,6 +241,31 @@ impl F4 {
         use core::arch::x86_64::{_mm256_add_pd, _mm256_mul_pd};
         F4(unsafe { _mm256_add_pd(self.0, _mm256_mul_pd(x.0, y.0)) })
     }
+    /// `self + x` lane by lane.
+    #[inline(always)]
+    fn add(self, x: F4) -> Self {
+        F4(unsafe { core::arch::x86_64::_mm256_add_pd(self.0, x.0) })
+    }
+    /// The lanes `v`.
+    #[inline(always)]
+    fn set(v: [f64; 4]) -> Self {
+        F4(unsafe { core::arch::x86_64::_mm256_set_pd(v[3], v[2], v[1], v[0]) })
+    }
+    /// The 4 x 4 transpose: lane `l` of result `i` is lane `i` of `v[l]`.
+    #[inline(always)]
+    fn transpose(v: [F4; 4]) -> [F4; 4] {
+        use core::arch::x86_64::{_mm256_permute2f128_pd, _mm256_unpackhi_pd, _mm256_unpacklo_pd};
+        unsafe {
+            let (t0, t1) = (_mm256_unpacklo_pd(v[0].0, v[1].0), _mm256_unpackhi_pd(v[0].0, v[1].0));
+            let (t2, t3) = (_mm256_unpacklo_pd(v[2].0, v[3].0), _mm256_unpackhi_pd(v[2].0, v[3].0));
+            [
+                F4(_mm256_permute2f128_pd::<0x20>(t0, t2)),
+                F4(_mm256_permute2f128_pd::<0x20>(t1, t3)),
+                F4(_mm256_permute2f128_pd::<0x31>(t0, t2)),
+                F4(_mm256_permute2f128_pd::<0x31>(t1, t3)),
+            ]
+        }
+    }
     #[inline(always)]
     fn lanes(self) -> [f64; 4] {
         use core::arch::x86_64::{_mm256_castpd256_pd128, _mm256_extractf128_pd, _mm_cvtsd_f64, _mm_unpackhi_pd};
@@ -249,6 +293,21 @@ impl F4 {
     #[inline(always)]
     fn add_mul(self, x: F4, y: F4) -> Self {
         F4([self.0[0].add_mul(x.0[0], y.0[0]), self.0[1].add_mul(x.0[1], y.0[1])])
+    }
+    #[inline(always)]
+    fn add(self, x: F4) -> Self {
+        let (a, b) = (self.lanes(), x.lanes());
+        Self::set([a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]])
+    }
+    #[inline(always)]
+    fn set(v: [f64; 4]) -> Self {
+        Self::load(&v)
+    }
+    #[inline(always)]
+    fn transpose(v: [F4; 4]) -> [F4; 4] {
+        let l = [v[0].lanes(), v[1].lanes(), v[2].lanes(), v[3].lanes()];
+        let col = |i: usize| Self::set([l[0][i], l[1][i], l[2][i], l[3][i]]);
+        [col(0), col(1), col(2), col(3)]
     }
     #[inline(always)]
     fn lanes(self) -> [f64; 4] {
