@@ -376,6 +376,30 @@ impl F2 {
     }
 }
 
+/// [`gemv_n`], inlined with the caller's sizes when `inline_sizes` (a compile-time constant
+/// where the sizes are: the kernel is then specialised to them); the same operations either way.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn gemv_n_sized(inline_sizes: bool, m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
+    if inline_sizes {
+        // (`m`, `n` are known to the compiler here where the caller's test implies them)
+        gemv_n_k(m, n, alpha, a, x, beta, y)
+    } else {
+        gemv_n(m, n, alpha, a, x, beta, y)
+    }
+}
+
+/// [`gemv_t`] as [`gemv_n_sized`] is [`gemv_n`].
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn gemv_t_sized(inline_sizes: bool, m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
+    if inline_sizes {
+        gemv_t_k(m, n, alpha, a, x, beta, y)
+    } else {
+        gemv_t(m, n, alpha, a, x, beta, y)
+    }
+}
+
 /// `y = beta * y + alpha * A^T x`, `A` is `m x n` (so `x` has `m` entries, `y` has `n`).
 #[inline]
 pub fn gemv_t(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {

@@ -484,6 +484,14 @@ fn is_sized<const NX: usize, const NU: usize, const NG: usize>(w: &StageWork<'_>
     NX > 0 && NU > 0 && w.nx == NX && w.nu == NU && w.ng == NG
 }
 
+/// Whether `(nz, ng)` are the sized copy's stage sizes: a constant `true` inside the sized
+/// branch of [`with_sizes`] (where `nz`, `ng` are constants), so the kernels called with it
+/// are inlined with constant sizes there.
+#[inline(always)]
+fn sized<const NX: usize, const NU: usize, const NG: usize>(nz: usize, ng: usize) -> bool {
+    NX > 0 && NU > 0 && nz == NX + NU && ng == NG
+}
+
 /// [`with_sizes`] for a shared stage.
 #[inline(always)]
 fn with_sizes_ref<const NX: usize, const NU: usize, const NG: usize, R>(w: &StageWork<'_>, f: impl FnOnce(&StageWork<'_>, usize, usize) -> R) -> R {
@@ -1168,7 +1176,7 @@ impl<'a> QpSolverIn<'a> {
             r_z.copy_from_slice(&q_row[..nz]);
             rows.mul_t_add(qp.cd, &q_row[nz..], r_z);
             if k < n {
-                la::gemv_t(nx, nz, 1.0, qp.ab, it.pi, 1.0, r_z);
+                la::gemv_t_sized(sized::<NX, NU, NG>(nz, ng) && nx == NX, nx, nz, 1.0, qp.ab, it.pi, 1.0, r_z);
                 for &p in it.pi.iter() {
                     ynorm = ynorm.max(la::abs(p));
                 }
@@ -1183,7 +1191,7 @@ impl<'a> QpSolverIn<'a> {
             for v in &r_z[first..] {
                 gty = gty.max(la::abs(*v));
             }
-            la::gemv_n(nz, nz, 1.0, hess(qp, w.hreg, w.use_hreg), z, 1.0, r_z);
+            la::gemv_n_sized(sized::<NX, NU, NG>(nz, ng), nz, nz, 1.0, hess(qp, w.hreg, w.use_hreg), z, 1.0, r_z);
             for (v, g) in r_z.iter_mut().zip(&qp.g[..nz]) {
                 *v += g;
             }
@@ -1224,7 +1232,7 @@ impl<'a> QpSolverIn<'a> {
                 for i in 0..nx {
                     rb[i] = bvec[i] - xn[i];
                 }
-                la::gemv_n(nx, nz, 1.0, qp.ab, z, 1.0, rb);
+                la::gemv_n_sized(sized::<NX, NU, NG>(nz, ng) && nx == NX, nx, nz, 1.0, qp.ab, z, 1.0, rb);
                 for i in 0..nx {
                     eq = eq.max(la::abs(rb[i]));
                     // h^T y: the constant b_k (+ A_0 x_0 at stage 0).
@@ -1517,7 +1525,7 @@ impl<'a> QpSolverIn<'a> {
             }
             // e_z = r_z + H dz + [A B]^T dpi_k - [dpi_{k-1}; 0] + rows^T dlam.
             // Accumulated in place in `r_z` (which the defect replaces anyway): no copies.
-            la::gemv_n(nz, nz, 1.0, hess(&w.qp, w.hreg, w.use_hreg), w.step.z, 1.0, w.res.r_z);
+            la::gemv_n_sized(sized::<NX, NU, NG>(nz, ng), nz, nz, 1.0, hess(&w.qp, w.hreg, w.use_hreg), w.step.z, 1.0, w.res.r_z);
             {
                 let (r_z, dz, q_row, u_shift) = (&mut w.res.r_z[..nz], &w.step.z[..nz], &w.cond.q_row[..nz], w.lq.u_shift);
                 for (r, d) in r_z[w.nx..].iter_mut().zip(&dz[w.nx..]) {
@@ -1529,7 +1537,7 @@ impl<'a> QpSolverIn<'a> {
             }
             w.rows.mul_t_add(w.qp.cd, &w.cond.q_row[nz..], w.res.r_z);
             if k < n {
-                la::gemv_t(nx, nz, 1.0, &w.qp.ab, &w.step.pi, 1.0, &mut w.res.r_z);
+                la::gemv_t_sized(sized::<NX, NU, NG>(nz, ng) && nx == NX, nx, nz, 1.0, &w.qp.ab, &w.step.pi, 1.0, &mut w.res.r_z);
             }
             if k > 0 {
                 for i in 0..nx {
