@@ -1108,7 +1108,7 @@ impl<'a> QpSolverIn<'a> {
             // Row values and inequality residuals.
             // Box rows are `z` itself: only the general rows are formed (no small memcpy).
             let rowv = &mut cond.rowv[..m];
-            rows.mul(qp.cd, z, &mut rowv[nz..]);
+            rows.mul_k(sized::<NX, NU, NG>(nz, ng), nz, ng, qp.cd, z, &mut rowv[nz..]);
             let (r_tu, r_tl) = (&mut res.r_tu[..m], &mut res.r_tl[..m]);
             let cd = &qp.cd[..ng * nz];
             // Box rows have no slack: `x - 0.0` is exactly `x`, so the slack terms are left out;
@@ -1174,7 +1174,7 @@ impl<'a> QpSolverIn<'a> {
             }
             let r_z = &mut res.r_z[..nz];
             r_z.copy_from_slice(&q_row[..nz]);
-            rows.mul_t_add(qp.cd, &q_row[nz..], r_z);
+            rows.mul_t_add_k(sized::<NX, NU, NG>(nz, ng), nz, ng, qp.cd, &q_row[nz..], r_z);
             if k < n {
                 la::gemv_t_sized(sized::<NX, NU, NG>(nz, ng) && nx == NX, nx, nz, 1.0, qp.ab, it.pi, 1.0, r_z);
                 for &p in it.pi.iter() {
@@ -1437,7 +1437,7 @@ impl<'a> QpSolverIn<'a> {
             for ((g, r), q) in gc.iter_mut().zip(&res.r_z[..nz]).zip(&cond.q_row[..nz]) {
                 *g = r + q;
             }
-            w.rows.mul_t_add(w.qp.cd, &cond.q_row[nz..], gc);
+            w.rows.mul_t_add_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, &cond.q_row[nz..], gc);
             });
         }
         riccati::solve::<_, NX, NU>(&mut self.st);
@@ -1447,7 +1447,7 @@ impl<'a> QpSolverIn<'a> {
             let (it, res, cond, side, step) = (&w.it, &w.res, &mut w.cond, &w.side, &mut w.step);
             // Box rows are `dz` itself: only the general rows are formed (no small memcpy).
             let rowv = &mut cond.rowv[..m];
-            w.rows.mul(w.qp.cd, step.z, &mut rowv[nz..]);
+            w.rows.mul_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, step.z, &mut rowv[nz..]);
             let (rowv, dz) = (&*rowv, &step.z[..nz]);
             {
                 let (su_on, sl_on, rho_u, rho_l) = (&side.su_on[..ng], &side.sl_on[..ng], &cond.rho_u[..ng], &cond.rho_l[..ng]);
@@ -1535,7 +1535,7 @@ impl<'a> QpSolverIn<'a> {
                     *r += q;
                 }
             }
-            w.rows.mul_t_add(w.qp.cd, &w.cond.q_row[nz..], w.res.r_z);
+            w.rows.mul_t_add_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, &w.cond.q_row[nz..], w.res.r_z);
             if k < n {
                 la::gemv_t_sized(sized::<NX, NU, NG>(nz, ng) && nx == NX, nx, nz, 1.0, &w.qp.ab, &w.step.pi, 1.0, &mut w.res.r_z);
             }

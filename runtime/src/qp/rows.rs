@@ -71,19 +71,48 @@ impl RowCols {
 
     /// `out = [C D] x` (`out` has `ng` entries): `gemv_n(ng, nz, 1, cd, x, 0, out)`.
     pub(crate) fn mul(&self, cd: &[f64], x: &[f64], out: &mut [f64]) {
-        let (ng, nz, p, j0) = (self.ng, self.nz, self.p, self.j0);
-        if !self.compact(&x[..nz]) {
-            la::gemv_n(ng, nz, 1.0, cd, x, 0.0, out);
-            return;
-        }
-        la::gemv_n(ng, p, 1.0, self.span(cd), &x[j0..j0 + p], 0.0, out);
+        self.mul_k(false, self.nz, self.ng, cd, x, out);
     }
 
-    /// `y = y + [C D]^T q` (`q` has `ng` entries, `y` has `nz`): `gemv_t(ng, nz, 1, cd, q, 1, y)`.
+    /// [`mul`](Self::mul) inlined into the caller; with `sized` (a compile-time `true` in a
+    /// sized copy, where `nz`, `ng` are the constant stage sizes) the row kernel is specialised
+    /// to them. The same operations either way.
+    #[inline(always)]
+    pub(crate) fn mul_k(&self, sized: bool, nz: usize, ng: usize, cd: &[f64], x: &[f64], out: &mut [f64]) {
+        let (p, j0) = (self.p, self.j0);
+        if !self.compact(&x[..nz]) {
+            if sized {
+                la::gemv_n_k(ng, nz, 1.0, cd, x, 0.0, out);
+            } else {
+                la::gemv_n(ng, nz, 1.0, cd, x, 0.0, out);
+            }
+            return;
+        }
+        let span = &cd[j0 * ng..(j0 + p) * ng];
+        if sized {
+            la::gemv_n_k(ng, p, 1.0, span, &x[j0..j0 + p], 0.0, out);
+        } else {
+            la::gemv_n(ng, p, 1.0, span, &x[j0..j0 + p], 0.0, out);
+        }
+    }
+
+    /// `y = y + [C D]^T q` (`q` has `ng` entries, `y` has `nz`): `gemv_t(ng, nz, 1, cd, q, 1, y)`
+    /// (the solver calls [`mul_t_add_k`](Self::mul_t_add_k) directly).
+    #[cfg(test)]
     pub(crate) fn mul_t_add(&self, cd: &[f64], q: &[f64], y: &mut [f64]) {
-        let (ng, nz, p, j0) = (self.ng, self.nz, self.p, self.j0);
+        self.mul_t_add_k(false, self.nz, self.ng, cd, q, y);
+    }
+
+    /// [`mul_t_add`](Self::mul_t_add) inlined, `sized` as in [`mul_k`](Self::mul_k).
+    #[inline(always)]
+    pub(crate) fn mul_t_add_k(&self, sized: bool, nz: usize, ng: usize, cd: &[f64], q: &[f64], y: &mut [f64]) {
+        let (p, j0) = (self.p, self.j0);
         if !self.compact(&q[..ng]) {
-            la::gemv_t(ng, nz, 1.0, cd, q, 1.0, y);
+            if sized {
+                la::gemv_t_k(ng, nz, 1.0, cd, q, 1.0, y);
+            } else {
+                la::gemv_t(ng, nz, 1.0, cd, q, 1.0, y);
+            }
             return;
         }
         // A zero column's entry: `1 * y + 1 * (+0)`, as the dense kernel computes it.
@@ -93,7 +122,12 @@ impl RowCols {
         // The span's entries were just rewritten as `y + 0`; the dense kernel computes
         // `1 * y + 1 * d` from the original `y`. Both agree: `(y + 0) + d == y + d` for every
         // `d` that is not `-0`, and a dot product is never `-0`.
-        la::gemv_t(ng, p, 1.0, self.span(cd), q, 1.0, &mut y[j0..j0 + p]);
+        let span = &cd[j0 * ng..(j0 + p) * ng];
+        if sized {
+            la::gemv_t_k(ng, p, 1.0, span, q, 1.0, &mut y[j0..j0 + p]);
+        } else {
+            la::gemv_t(ng, p, 1.0, span, q, 1.0, &mut y[j0..j0 + p]);
+        }
     }
 
     /// `c += [C D]^T diag(w) [C D]` (`c` is `nz x nz`): `syrk_tn_diag(nz, ng, cd, w, c)`;
@@ -165,14 +199,18 @@ mod tests {
                 wn[2] = f64::INFINITY;
                 (xn, qn, wn)
             }] {
-                let (mut a, mut b) = (vec![7.0; ng], vec![7.0; ng]);
+                let (mut a, mut b, mut b_sized) = (vec![7.0; ng], vec![7.0; ng], vec![7.0; ng]);
                 la::gemv_n(ng, nz, 1.0, &cd, &xs, 0.0, &mut a);
                 rows.mul(&cd, &xs, &mut b);
+                rows.mul_k(true, nz, ng, &cd, &xs, &mut b_sized);
                 assert_eq!(bits(&a), bits(&b));
-                let (mut a, mut b) = (y0.clone(), y0.clone());
+                assert_eq!(bits(&a), bits(&b_sized));
+                let (mut a, mut b, mut b_sized) = (y0.clone(), y0.clone(), y0.clone());
                 la::gemv_t(ng, nz, 1.0, &cd, &qs, 1.0, &mut a);
                 rows.mul_t_add(&cd, &qs, &mut b);
+                rows.mul_t_add_k(true, nz, ng, &cd, &qs, &mut b_sized);
                 assert_eq!(bits(&a), bits(&b));
+                assert_eq!(bits(&a), bits(&b_sized));
                 let (mut a, mut b) = (c0.clone(), c0.clone());
                 la::syrk_tn_diag(nz, ng, &cd, &ws, &mut a);
                 rows.syrk_diag(&cd, &ws, &mut b, &mut vec![f64::NAN; nz * nz]);
