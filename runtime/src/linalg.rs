@@ -863,7 +863,7 @@ pub fn syrk_tn_diag(n: usize, k: usize, a: &[f64], w: &[f64], c: &mut [f64]) {
 
 /// [`syrk_tn_diag`] (inlined into each call with a constant `k`).
 #[inline(always)]
-fn syrk_tn_diag_k(n: usize, k: usize, a: &[f64], w: &[f64], c: &mut [f64]) {
+pub(crate) fn syrk_tn_diag_k(n: usize, k: usize, a: &[f64], w: &[f64], c: &mut [f64]) {
     debug_assert!(a.len() >= k * n && w.len() >= k && c.len() >= n * n);
     if k == 0 {
         return;
@@ -977,6 +977,12 @@ pub(crate) fn cholesky_k(n: usize, a: &mut [f64]) -> Result<(), usize> {
 /// column instead of failing, so `L L^T` reproduces `A` up to that tolerance. The strict
 /// upper triangle is zeroed. Returns the number of dropped pivots.
 pub fn cholesky_psd(n: usize, a: &mut [f64], rel_tol: f64) -> usize {
+    cholesky_psd_k(n, a, rel_tol)
+}
+
+/// [`cholesky_psd`] (inlined into a caller with a constant `n`).
+#[inline(always)]
+pub(crate) fn cholesky_psd_k(n: usize, a: &mut [f64], rel_tol: f64) -> usize {
     debug_assert!(a.len() >= n * n);
     let mut dmax: f64 = 0.0;
     for j in 0..n {

@@ -1331,7 +1331,7 @@ impl<'a> QpSolverIn<'a> {
                 *h += u_shift;
             }
             // `lq.pab` is the factorisation's scratch, free until the next factorisation.
-            w.rows.syrk_diag(w.qp.cd, &w.cond.w_row[nz..], w.lq.hc, w.lq.pab);
+            w.rows.syrk_diag_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, &w.cond.w_row[nz..], w.lq.hc, w.lq.pab);
             });
         }
     }

@@ -198,7 +198,7 @@ fn factor_stage<const FIXED: bool>(nx: usize, nu: usize, k: usize, ab: &[f64], s
         } else {
             la::syrk_tn(nx, nu, -1.0, s.ym, s.pm);
         }
-        factor_p(s, reduced.is_some());
+        factor_p_k::<FIXED>(s, nx, reduced.is_some());
     }
     Ok(shifted)
 }
@@ -261,28 +261,40 @@ fn factor_shifted(s: &mut LqStage<'_>, eps: f64) -> Result<bool, ()> {
 /// bit for bit the PSD factor (its strict upper triangle zeroed as there).
 fn factor_p(s: &mut LqStage<'_>, indefinite_ok: bool) {
     let nx = s.nx;
+    factor_p_k::<false>(s, nx, indefinite_ok);
+}
+
+/// [`factor_p`] for a stage of `nx` states (`FIXED`: a sized copy's constant).
+#[inline(always)]
+fn factor_p_k<const FIXED: bool>(s: &mut LqStage<'_>, nx: usize, indefinite_ok: bool) {
+    let (pm, lp) = (&s.pm[..nx * nx], &mut s.lp[..nx * nx]);
     if indefinite_ok {
         if !(0..nx).all(|i| {
-            let d = s.pm[i + i * nx];
+            let d = pm[i + i * nx];
             d > 0.0 && d.is_finite()
         }) {
             s.lp_ok = false;
             return;
         }
-        s.lp.copy_from_slice(&s.pm[..nx * nx]);
-        if la::cholesky(nx, s.lp).is_err() {
+        lp.copy_from_slice(pm);
+        let chol = if FIXED { la::cholesky_k(nx, lp) } else { la::cholesky(nx, lp) };
+        if chol.is_err() {
             s.lp_ok = false;
             return;
         }
         for j in 1..nx {
-            s.lp[j * nx..j * nx + j].iter_mut().for_each(|v| *v = 0.0);
+            lp[j * nx..j * nx + j].iter_mut().for_each(|v| *v = 0.0);
         }
-        s.lp_ok = s.lp.iter().all(|v| v.is_finite());
+        s.lp_ok = lp.iter().all(|v| v.is_finite());
         return;
     }
-    s.lp.copy_from_slice(&s.pm[..nx * nx]);
-    la::cholesky_psd(nx, s.lp, PSD_PIVOT_TOL);
-    s.lp_ok = s.lp.iter().all(|v| v.is_finite());
+    lp.copy_from_slice(pm);
+    if FIXED {
+        la::cholesky_psd_k(nx, lp, PSD_PIVOT_TOL);
+    } else {
+        la::cholesky_psd(nx, lp, PSD_PIVOT_TOL);
+    }
+    s.lp_ok = lp.iter().all(|v| v.is_finite());
 }
 
 /// Vector pass and forward substitution: from `gc` and `rb` writes `dz` and `dpi`

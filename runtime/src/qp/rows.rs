@@ -133,10 +133,23 @@ impl RowCols {
     /// `c += [C D]^T diag(w) [C D]` (`c` is `nz x nz`): `syrk_tn_diag(nz, ng, cd, w, c)`;
     /// `scratch` (any contents) holds the span's `p x p` block if it is long enough, else the
     /// dense kernel is used.
+    /// (the solver calls [`syrk_diag_k`](Self::syrk_diag_k) directly)
+    #[cfg(test)]
     pub(crate) fn syrk_diag(&self, cd: &[f64], w: &[f64], c: &mut [f64], scratch: &mut [f64]) {
-        let (ng, nz, p, j0) = (self.ng, self.nz, self.p, self.j0);
+        self.syrk_diag_k(false, self.nz, self.ng, cd, w, c, scratch);
+    }
+
+    /// [`syrk_diag`](Self::syrk_diag) inlined, `sized` as in [`mul_k`](Self::mul_k).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub(crate) fn syrk_diag_k(&self, sized: bool, nz: usize, ng: usize, cd: &[f64], w: &[f64], c: &mut [f64], scratch: &mut [f64]) {
+        let (p, j0) = (self.p, self.j0);
         if p * p > scratch.len() || !self.compact(&w[..ng]) {
-            la::syrk_tn_diag(nz, ng, cd, w, c);
+            if sized {
+                la::syrk_tn_diag_k(nz, ng, cd, w, c);
+            } else {
+                la::syrk_tn_diag(nz, ng, cd, w, c);
+            }
             return;
         }
         // Every entry of the dense product receives one dot product, `+0` for a zero column;
@@ -150,7 +163,11 @@ impl RowCols {
         let tc = &mut scratch[..p * p];
         tc.iter_mut().for_each(|v| *v = 0.0);
         // `0 + v == v` exactly (v is never -0), so tc holds the dot products themselves.
-        la::syrk_tn_diag(p, ng, self.span(cd), w, tc);
+        if sized {
+            la::syrk_tn_diag_k(p, ng, self.span(cd), w, tc);
+        } else {
+            la::syrk_tn_diag(p, ng, self.span(cd), w, tc);
+        }
         for (b, tcol) in tc.chunks_exact(p).enumerate() {
             let ccol = &mut c[(j0 + b) * nz + j0..(j0 + b) * nz + j0 + p];
             for (cv, tv) in ccol.iter_mut().zip(tcol) {
@@ -214,6 +231,9 @@ mod tests {
                 let (mut a, mut b) = (c0.clone(), c0.clone());
                 la::syrk_tn_diag(nz, ng, &cd, &ws, &mut a);
                 rows.syrk_diag(&cd, &ws, &mut b, &mut vec![f64::NAN; nz * nz]);
+                let mut c_sized = c0.clone();
+                rows.syrk_diag_k(true, nz, ng, &cd, &ws, &mut c_sized, &mut vec![f64::NAN; nz * nz]);
+                assert_eq!(bits(&a), bits(&c_sized));
                 let mut c_short = c0.clone();
                 rows.syrk_diag(&cd, &ws, &mut c_short, &mut [f64::NAN; 1]);
                 assert_eq!(bits(&a), bits(&c_short));
