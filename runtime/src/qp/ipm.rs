@@ -456,7 +456,7 @@ pub struct StageKernels {
 impl StageKernels {
     /// The iteration for any stage sizes.
     pub const fn general() -> Self {
-        StageKernels { solve: solve_with::<0, 0, 0>, sizes: None }
+        StageKernels { solve: solve_general, sizes: None }
     }
 
     /// The iteration compiled for stages with `NX` states, `NU` inputs (both positive) and
@@ -470,6 +470,13 @@ impl StageKernels {
     pub const fn sizes(&self) -> Option<(usize, usize, usize)> {
         self.sizes
     }
+}
+
+/// The general iteration: a function of this crate, not an instance of the generic
+/// [`solve_with`], so every crate that names [`StageKernels::general`] links the same single
+/// copy (an instance would be compiled again in each crate that names it).
+fn solve_general(qp: &mut QpSolverIn<'_>) -> Result<QpReport, QpError> {
+    qp.solve_sized::<0, 0, 0>()
 }
 
 /// The iteration on a solver (its lifetime a parameter of the function pointer, not of the
