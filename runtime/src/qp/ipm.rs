@@ -1105,155 +1105,155 @@ impl<'a> QpSolverIn<'a> {
             let (prev, w) = cur.split_at_mut(k);
             let w = &mut w[0];
             with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
-            let m = nz + ng;
-            let (it, side, res, cond, qp, lq, rows) = (&w.it, &w.side, &mut w.res, &mut w.cond, &w.qp, &mut w.lq, &mut w.rows);
-            let z = &it.z[..nz];
-            let (t_u, t_l, lam_u, lam_l) = (&it.t_u[..m], &it.t_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
-            let (s_u, s_l, lam_su, lam_sl) = (&it.s_u[..ng], &it.s_l[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
-            let (mu, ml, ub, lb) = (&side.mu[..m], &side.ml[..m], &side.ub[..m], &side.lb[..m]);
-            let (su_on, sl_on, l1, l2) = (&side.su_on[..ng], &side.sl_on[..ng], &side.l1[..ng], &side.l2[..ng]);
-            // Row values and inequality residuals.
-            // Box rows are `z` itself: only the general rows are formed (no small memcpy).
-            let rowv = &mut cond.rowv[..m];
-            rows.mul_k(sized::<NX, NU, NG>(nz, ng), nz, ng, qp.cd, z, &mut rowv[nz..]);
-            let (r_tu, r_tl) = (&mut res.r_tu[..m], &mut res.r_tl[..m]);
-            let cd = &qp.cd[..ng * nz];
-            // Box rows have no slack: `x - 0.0` is exactly `x`, so the slack terms are left out;
-            // the `+ 0.0` of h^T y stays (it turns a -0 into +0 like the one-loop form did).
-            // The entries' terms are formed in a vectorised pass (`side_residuals`, into the
-            // scratch `q_row` and `rowv[..nz]`, both rewritten before they are read), then
-            // reduced one by one in the order of the one-loop form.
-            {
-                let (pc, ph) = (&mut cond.q_row[..nz], &mut cond.rowv[..nz]);
-                side_residuals::<false>([z, &[], &[], mu, ml, ub, lb, t_u, t_l, lam_u, lam_l], [&mut r_tu[..nz], &mut r_tl[..nz], pc, ph]);
-                let (pc, ph, r_tu, r_tl) = (&cond.q_row[..nz], &cond.rowv[..nz], &r_tu[..nz], &r_tl[..nz]);
-                let (lam_u, lam_l) = (&lam_u[..nz], &lam_l[..nz]);
-                for i in 0..nz {
-                    ineq = ineq.max(la::abs(r_tu[i])).max(la::abs(r_tl[i]));
-                    comp += pc[i];
-                    ynorm = ynorm.max(lam_u[i]).max(lam_l[i]);
-                    // h^T y: constant parts -ub and lb.
-                    hty += ph[i];
+                let m = nz + ng;
+                let (it, side, res, cond, qp, lq, rows) = (&w.it, &w.side, &mut w.res, &mut w.cond, &w.qp, &mut w.lq, &mut w.rows);
+                let z = &it.z[..nz];
+                let (t_u, t_l, lam_u, lam_l) = (&it.t_u[..m], &it.t_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
+                let (s_u, s_l, lam_su, lam_sl) = (&it.s_u[..ng], &it.s_l[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
+                let (mu, ml, ub, lb) = (&side.mu[..m], &side.ml[..m], &side.ub[..m], &side.lb[..m]);
+                let (su_on, sl_on, l1, l2) = (&side.su_on[..ng], &side.sl_on[..ng], &side.l1[..ng], &side.l2[..ng]);
+                // Row values and inequality residuals.
+                // Box rows are `z` itself: only the general rows are formed (no small memcpy).
+                let rowv = &mut cond.rowv[..m];
+                rows.mul_k(sized::<NX, NU, NG>(nz, ng), nz, ng, qp.cd, z, &mut rowv[nz..]);
+                let (r_tu, r_tl) = (&mut res.r_tu[..m], &mut res.r_tl[..m]);
+                let cd = &qp.cd[..ng * nz];
+                // Box rows have no slack: `x - 0.0` is exactly `x`, so the slack terms are left out;
+                // the `+ 0.0` of h^T y stays (it turns a -0 into +0 like the one-loop form did).
+                // The entries' terms are formed in a vectorised pass (`side_residuals`, into the
+                // scratch `q_row` and `rowv[..nz]`, both rewritten before they are read), then
+                // reduced one by one in the order of the one-loop form.
+                {
+                    let (pc, ph) = (&mut cond.q_row[..nz], &mut cond.rowv[..nz]);
+                    side_residuals::<false>([z, &[], &[], mu, ml, ub, lb, t_u, t_l, lam_u, lam_l], [&mut r_tu[..nz], &mut r_tl[..nz], pc, ph]);
+                    let (pc, ph, r_tu, r_tl) = (&cond.q_row[..nz], &cond.rowv[..nz], &r_tu[..nz], &r_tl[..nz]);
+                    let (lam_u, lam_l) = (&lam_u[..nz], &lam_l[..nz]);
+                    for i in 0..nz {
+                        ineq = ineq.max(la::abs(r_tu[i])).max(la::abs(r_tl[i]));
+                        comp += pc[i];
+                        ynorm = ynorm.max(lam_u[i]).max(lam_l[i]);
+                        // h^T y: constant parts -ub and lb.
+                        hty += ph[i];
+                    }
                 }
-            }
-            let rowv = &cond.rowv[..m];
-            {
-                // General rows: every slice from row nz on, all of length m - nz (no bounds
-                // checks); the operations are those of the loop over i = nz + j.
-                let g = m - nz;
-                let (mu, ml, ub, lb) = (&mu[nz..m], &ml[nz..m], &ub[nz..m], &lb[nz..m]);
-                let (t_u, t_l, lam_u, lam_l) = (&t_u[nz..m], &t_l[nz..m], &lam_u[nz..m], &lam_l[nz..m]);
-                let (s_u, s_l, rv) = (&s_u[..g], &s_l[..g], &rowv[nz..m]);
-                let (r_tu, r_tl) = (&mut r_tu[nz..m], &mut r_tl[nz..m]);
-                if k == 0 {
-                    for j in 0..g {
-                        let (su, sl) = (s_u[j], s_l[j]);
-                        r_tu[j] = mu[j] * (rv[j] - ub[j] - su + t_u[j]);
-                        r_tl[j] = ml[j] * (lb[j] - sl - rv[j] + t_l[j]);
-                        ineq = ineq.max(la::abs(r_tu[j])).max(la::abs(r_tl[j]));
-                        comp += mu[j] * t_u[j] * lam_u[j] + ml[j] * t_l[j] * lam_l[j];
-                        ynorm = ynorm.max(lam_u[j]).max(lam_l[j]);
-                        // h^T y: constant parts -ub and lb (x_0 is constant at stage 0).
-                        let mut cx = 0.0;
+                let rowv = &cond.rowv[..m];
+                {
+                    // General rows: every slice from row nz on, all of length m - nz (no bounds
+                    // checks); the operations are those of the loop over i = nz + j.
+                    let g = m - nz;
+                    let (mu, ml, ub, lb) = (&mu[nz..m], &ml[nz..m], &ub[nz..m], &lb[nz..m]);
+                    let (t_u, t_l, lam_u, lam_l) = (&t_u[nz..m], &t_l[nz..m], &lam_u[nz..m], &lam_l[nz..m]);
+                    let (s_u, s_l, rv) = (&s_u[..g], &s_l[..g], &rowv[nz..m]);
+                    let (r_tu, r_tl) = (&mut r_tu[nz..m], &mut r_tl[nz..m]);
+                    if k == 0 {
+                        for j in 0..g {
+                            let (su, sl) = (s_u[j], s_l[j]);
+                            r_tu[j] = mu[j] * (rv[j] - ub[j] - su + t_u[j]);
+                            r_tl[j] = ml[j] * (lb[j] - sl - rv[j] + t_l[j]);
+                            ineq = ineq.max(la::abs(r_tu[j])).max(la::abs(r_tl[j]));
+                            comp += mu[j] * t_u[j] * lam_u[j] + ml[j] * t_l[j] * lam_l[j];
+                            ynorm = ynorm.max(lam_u[j]).max(lam_l[j]);
+                            // h^T y: constant parts -ub and lb (x_0 is constant at stage 0).
+                            let mut cx = 0.0;
+                            for c in 0..nx {
+                                cx += cd[j + c * ng] * z[c];
+                            }
+                            hty += -lam_u[j] * ub[j] + lam_l[j] * lb[j] + cx * (lam_u[j] - lam_l[j]);
+                        }
+                    } else {
+                        // `+ 0.0 * 0.0` of the stage-0 form is the `+ 0.0` of the box rows. The
+                        // scratch: `q_row[nz..]` and `r_su` (rewritten below before any read).
+                        let (pc, ph) = (&mut cond.q_row[nz..m], &mut res.r_su[..g]);
+                        side_residuals::<true>([rv, s_u, s_l, mu, ml, ub, lb, t_u, t_l, lam_u, lam_l], [&mut *r_tu, &mut *r_tl, pc, ph]);
+                        let (pc, ph) = (&cond.q_row[nz..m], &res.r_su[..g]);
+                        for j in 0..g {
+                            ineq = ineq.max(la::abs(r_tu[j])).max(la::abs(r_tl[j]));
+                            comp += pc[j];
+                            ynorm = ynorm.max(lam_u[j]).max(lam_l[j]);
+                            hty += ph[j];
+                        }
+                    }
+                }
+                // Stationarity, first without the cost (G^T y) for the certificate.
+                let q_row = &mut cond.q_row[..m];
+                for i in 0..m {
+                    q_row[i] = lam_u[i] - lam_l[i];
+                }
+                let r_z = &mut res.r_z[..nz];
+                r_z.copy_from_slice(&q_row[..nz]);
+                rows.mul_t_add_k(sized::<NX, NU, NG>(nz, ng), nz, ng, qp.cd, &q_row[nz..], r_z);
+                if k < n {
+                    la::gemv_t_sized(sized::<NX, NU, NG>(nz, ng) && nx == NX, nx, nz, 1.0, qp.ab, it.pi, 1.0, r_z);
+                    for &p in it.pi.iter() {
+                        ynorm = ynorm.max(la::abs(p));
+                    }
+                }
+                if k > 0 {
+                    let pprev = &prev[k - 1].it.pi[..nx];
+                    for (v, p) in r_z[..nx].iter_mut().zip(pprev) {
+                        *v -= p;
+                    }
+                }
+                let first = if k == 0 { nx } else { 0 };
+                for v in &r_z[first..] {
+                    gty = gty.max(la::abs(*v));
+                }
+                la::gemv_n_sized(sized::<NX, NU, NG>(nz, ng), nz, nz, 1.0, hess(qp, w.hreg, w.use_hreg), z, 1.0, r_z);
+                for (v, g) in r_z.iter_mut().zip(&qp.g[..nz]) {
+                    *v += g;
+                }
+                let u_shift = lq.u_shift;
+                for (v, zi) in r_z[w.nx..].iter_mut().zip(&z[w.nx..]) {
+                    *v += u_shift * zi;
+                }
+                for v in &r_z[first..] {
+                    stat = stat.max(la::abs(*v));
+                }
+                let (r_su, r_sl) = (&mut res.r_su[..ng], &mut res.r_sl[..ng]);
+                for j in 0..ng {
+                    if su_on[j] {
+                        let lt = -lam_u[nz + j] - lam_su[j];
+                        gty = gty.max(la::abs(lt));
+                        r_su[j] = l1[j] + l2[j] * s_u[j] + lt;
+                        stat = stat.max(la::abs(r_su[j]));
+                        comp += s_u[j] * lam_su[j];
+                        ynorm = ynorm.max(lam_su[j]);
+                    } else {
+                        r_su[j] = 0.0;
+                    }
+                    if sl_on[j] {
+                        let lt = -lam_l[nz + j] - lam_sl[j];
+                        gty = gty.max(la::abs(lt));
+                        r_sl[j] = l1[j] + l2[j] * s_l[j] + lt;
+                        stat = stat.max(la::abs(r_sl[j]));
+                        comp += s_l[j] * lam_sl[j];
+                        ynorm = ynorm.max(lam_sl[j]);
+                    } else {
+                        r_sl[j] = 0.0;
+                    }
+                }
+                // Dynamics residual rb = A x + B u + b - x_{k+1}.
+                if k < n {
+                    let xn = &next[0].it.z[..nx];
+                    let (rb, bvec, pi) = (&mut lq.rb[..nx], &qp.bvec[..nx], &it.pi[..nx]);
+                    for i in 0..nx {
+                        rb[i] = bvec[i] - xn[i];
+                    }
+                    la::gemv_n_sized(sized::<NX, NU, NG>(nz, ng) && nx == NX, nx, nz, 1.0, qp.ab, z, 1.0, rb);
+                    for i in 0..nx {
+                        eq = eq.max(la::abs(rb[i]));
+                        // h^T y: the constant b_k (+ A_0 x_0 at stage 0).
+                        hty += pi[i] * bvec[i];
+                    }
+                    if k == 0 {
+                        let ab = &qp.ab[..nx * nx];
                         for c in 0..nx {
-                            cx += cd[j + c * ng] * z[c];
-                        }
-                        hty += -lam_u[j] * ub[j] + lam_l[j] * lb[j] + cx * (lam_u[j] - lam_l[j]);
-                    }
-                } else {
-                    // `+ 0.0 * 0.0` of the stage-0 form is the `+ 0.0` of the box rows. The
-                    // scratch: `q_row[nz..]` and `r_su` (rewritten below before any read).
-                    let (pc, ph) = (&mut cond.q_row[nz..m], &mut res.r_su[..g]);
-                    side_residuals::<true>([rv, s_u, s_l, mu, ml, ub, lb, t_u, t_l, lam_u, lam_l], [&mut *r_tu, &mut *r_tl, pc, ph]);
-                    let (pc, ph) = (&cond.q_row[nz..m], &res.r_su[..g]);
-                    for j in 0..g {
-                        ineq = ineq.max(la::abs(r_tu[j])).max(la::abs(r_tl[j]));
-                        comp += pc[j];
-                        ynorm = ynorm.max(lam_u[j]).max(lam_l[j]);
-                        hty += ph[j];
-                    }
-                }
-            }
-            // Stationarity, first without the cost (G^T y) for the certificate.
-            let q_row = &mut cond.q_row[..m];
-            for i in 0..m {
-                q_row[i] = lam_u[i] - lam_l[i];
-            }
-            let r_z = &mut res.r_z[..nz];
-            r_z.copy_from_slice(&q_row[..nz]);
-            rows.mul_t_add_k(sized::<NX, NU, NG>(nz, ng), nz, ng, qp.cd, &q_row[nz..], r_z);
-            if k < n {
-                la::gemv_t_sized(sized::<NX, NU, NG>(nz, ng) && nx == NX, nx, nz, 1.0, qp.ab, it.pi, 1.0, r_z);
-                for &p in it.pi.iter() {
-                    ynorm = ynorm.max(la::abs(p));
-                }
-            }
-            if k > 0 {
-                let pprev = &prev[k - 1].it.pi[..nx];
-                for (v, p) in r_z[..nx].iter_mut().zip(pprev) {
-                    *v -= p;
-                }
-            }
-            let first = if k == 0 { nx } else { 0 };
-            for v in &r_z[first..] {
-                gty = gty.max(la::abs(*v));
-            }
-            la::gemv_n_sized(sized::<NX, NU, NG>(nz, ng), nz, nz, 1.0, hess(qp, w.hreg, w.use_hreg), z, 1.0, r_z);
-            for (v, g) in r_z.iter_mut().zip(&qp.g[..nz]) {
-                *v += g;
-            }
-            let u_shift = lq.u_shift;
-            for (v, zi) in r_z[w.nx..].iter_mut().zip(&z[w.nx..]) {
-                *v += u_shift * zi;
-            }
-            for v in &r_z[first..] {
-                stat = stat.max(la::abs(*v));
-            }
-            let (r_su, r_sl) = (&mut res.r_su[..ng], &mut res.r_sl[..ng]);
-            for j in 0..ng {
-                if su_on[j] {
-                    let lt = -lam_u[nz + j] - lam_su[j];
-                    gty = gty.max(la::abs(lt));
-                    r_su[j] = l1[j] + l2[j] * s_u[j] + lt;
-                    stat = stat.max(la::abs(r_su[j]));
-                    comp += s_u[j] * lam_su[j];
-                    ynorm = ynorm.max(lam_su[j]);
-                } else {
-                    r_su[j] = 0.0;
-                }
-                if sl_on[j] {
-                    let lt = -lam_l[nz + j] - lam_sl[j];
-                    gty = gty.max(la::abs(lt));
-                    r_sl[j] = l1[j] + l2[j] * s_l[j] + lt;
-                    stat = stat.max(la::abs(r_sl[j]));
-                    comp += s_l[j] * lam_sl[j];
-                    ynorm = ynorm.max(lam_sl[j]);
-                } else {
-                    r_sl[j] = 0.0;
-                }
-            }
-            // Dynamics residual rb = A x + B u + b - x_{k+1}.
-            if k < n {
-                let xn = &next[0].it.z[..nx];
-                let (rb, bvec, pi) = (&mut lq.rb[..nx], &qp.bvec[..nx], &it.pi[..nx]);
-                for i in 0..nx {
-                    rb[i] = bvec[i] - xn[i];
-                }
-                la::gemv_n_sized(sized::<NX, NU, NG>(nz, ng) && nx == NX, nx, nz, 1.0, qp.ab, z, 1.0, rb);
-                for i in 0..nx {
-                    eq = eq.max(la::abs(rb[i]));
-                    // h^T y: the constant b_k (+ A_0 x_0 at stage 0).
-                    hty += pi[i] * bvec[i];
-                }
-                if k == 0 {
-                    let ab = &qp.ab[..nx * nx];
-                    for c in 0..nx {
-                        for i in 0..nx {
-                            hty += pi[i] * ab[i + c * nx] * z[c];
+                            for i in 0..nx {
+                                hty += pi[i] * ab[i + c * nx] * z[c];
+                            }
                         }
                     }
                 }
-            }
             });
         }
         r.ineq = ineq;
@@ -1283,62 +1283,62 @@ impl<'a> QpSolverIn<'a> {
     fn weights<const NX: usize, const NU: usize, const NG: usize>(&mut self) {
         for w in self.st.iter_mut() {
             with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
-            let m = nz + ng;
-            // Slices bound to locals of their exact lengths (no reloads, no bounds checks);
-            // the arithmetic is that of the indexed loops.
-            let (it, side, cond) = (&w.it, &w.side, &mut w.cond);
-            let (t_u, t_l, lam_u, lam_l) = (&it.t_u[..m], &it.t_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
-            let (mu, ml) = (&side.mu[..m], &side.ml[..m]);
-            let (inv_tu, inv_tl) = (&mut cond.inv_tu[..m], &mut cond.inv_tl[..m]);
-            let (w_u, w_l, w_row) = (&mut cond.w_u[..m], &mut cond.w_l[..m], &mut cond.w_row[..m]);
-            for i in 0..m {
-                inv_tu[i] = mu[i] / t_u[i];
-                inv_tl[i] = ml[i] / t_l[i];
-                w_u[i] = lam_u[i] * inv_tu[i];
-                w_l[i] = lam_l[i] * inv_tl[i];
-                w_row[i] = w_u[i] + w_l[i];
-            }
-            let (su_on, sl_on, l2) = (&side.su_on[..ng], &side.sl_on[..ng], &side.l2[..ng]);
-            let (s_u, s_l, lam_su, lam_sl) = (&it.s_u[..ng], &it.s_l[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
-            let (inv_su, inv_sl) = (&mut cond.inv_su[..ng], &mut cond.inv_sl[..ng]);
-            let (big_q_u, big_q_l) = (&mut cond.big_q_u[..ng], &mut cond.big_q_l[..ng]);
-            for j in 0..ng {
-                inv_su[j] = if su_on[j] { 1.0 / s_u[j] } else { 0.0 };
-                inv_sl[j] = if sl_on[j] { 1.0 / s_l[j] } else { 0.0 };
-            }
-            for j in 0..ng {
-                let i = nz + j;
-                let mut wr = 0.0;
-                if su_on[j] {
-                    let ws = lam_su[j] * inv_su[j];
-                    let q = l2[j] + w_u[i] + ws;
-                    big_q_u[j] = q;
-                    wr += w_u[i] * (l2[j] + ws) / q;
-                } else {
-                    wr += w_u[i];
+                let m = nz + ng;
+                // Slices bound to locals of their exact lengths (no reloads, no bounds checks);
+                // the arithmetic is that of the indexed loops.
+                let (it, side, cond) = (&w.it, &w.side, &mut w.cond);
+                let (t_u, t_l, lam_u, lam_l) = (&it.t_u[..m], &it.t_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
+                let (mu, ml) = (&side.mu[..m], &side.ml[..m]);
+                let (inv_tu, inv_tl) = (&mut cond.inv_tu[..m], &mut cond.inv_tl[..m]);
+                let (w_u, w_l, w_row) = (&mut cond.w_u[..m], &mut cond.w_l[..m], &mut cond.w_row[..m]);
+                for i in 0..m {
+                    inv_tu[i] = mu[i] / t_u[i];
+                    inv_tl[i] = ml[i] / t_l[i];
+                    w_u[i] = lam_u[i] * inv_tu[i];
+                    w_l[i] = lam_l[i] * inv_tl[i];
+                    w_row[i] = w_u[i] + w_l[i];
                 }
-                if sl_on[j] {
-                    let ws = lam_sl[j] * inv_sl[j];
-                    let q = l2[j] + w_l[i] + ws;
-                    big_q_l[j] = q;
-                    wr += w_l[i] * (l2[j] + ws) / q;
-                } else {
-                    wr += w_l[i];
+                let (su_on, sl_on, l2) = (&side.su_on[..ng], &side.sl_on[..ng], &side.l2[..ng]);
+                let (s_u, s_l, lam_su, lam_sl) = (&it.s_u[..ng], &it.s_l[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
+                let (inv_su, inv_sl) = (&mut cond.inv_su[..ng], &mut cond.inv_sl[..ng]);
+                let (big_q_u, big_q_l) = (&mut cond.big_q_u[..ng], &mut cond.big_q_l[..ng]);
+                for j in 0..ng {
+                    inv_su[j] = if su_on[j] { 1.0 / s_u[j] } else { 0.0 };
+                    inv_sl[j] = if sl_on[j] { 1.0 / s_l[j] } else { 0.0 };
                 }
-                w_row[i] = wr;
-            }
-            w.lq.hc.copy_from_slice(hess(&w.qp, w.hreg, w.use_hreg));
-            // The diagonal (entries `i (nz + 1)`): the barrier weights, then the shift of the
-            // input block (iterators instead of indexing: no bounds checks, same additions).
-            for (h, wr) in w.lq.hc[..nz * nz].iter_mut().step_by(nz + 1).zip(&w.cond.w_row[..nz]) {
-                *h += *wr;
-            }
-            let u_shift = w.lq.u_shift;
-            for h in w.lq.hc[..nz * nz].iter_mut().step_by(nz + 1).skip(w.nx) {
-                *h += u_shift;
-            }
-            // `lq.pab` is the factorisation's scratch, free until the next factorisation.
-            w.rows.syrk_diag_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, &w.cond.w_row[nz..], w.lq.hc, w.lq.pab);
+                for j in 0..ng {
+                    let i = nz + j;
+                    let mut wr = 0.0;
+                    if su_on[j] {
+                        let ws = lam_su[j] * inv_su[j];
+                        let q = l2[j] + w_u[i] + ws;
+                        big_q_u[j] = q;
+                        wr += w_u[i] * (l2[j] + ws) / q;
+                    } else {
+                        wr += w_u[i];
+                    }
+                    if sl_on[j] {
+                        let ws = lam_sl[j] * inv_sl[j];
+                        let q = l2[j] + w_l[i] + ws;
+                        big_q_l[j] = q;
+                        wr += w_l[i] * (l2[j] + ws) / q;
+                    } else {
+                        wr += w_l[i];
+                    }
+                    w_row[i] = wr;
+                }
+                w.lq.hc.copy_from_slice(hess(&w.qp, w.hreg, w.use_hreg));
+                // The diagonal (entries `i (nz + 1)`): the barrier weights, then the shift of the
+                // input block (iterators instead of indexing: no bounds checks, same additions).
+                for (h, wr) in w.lq.hc[..nz * nz].iter_mut().step_by(nz + 1).zip(&w.cond.w_row[..nz]) {
+                    *h += *wr;
+                }
+                let u_shift = w.lq.u_shift;
+                for h in w.lq.hc[..nz * nz].iter_mut().step_by(nz + 1).skip(w.nx) {
+                    *h += u_shift;
+                }
+                // `lq.pab` is the factorisation's scratch, free until the next factorisation.
+                w.rows.syrk_diag_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, &w.cond.w_row[nz..], w.lq.hc, w.lq.pab);
             });
         }
     }
@@ -1390,122 +1390,122 @@ impl<'a> QpSolverIn<'a> {
     fn newton_step<const NX: usize, const NU: usize, const NG: usize>(&mut self, rhs: Option<(f64, bool)>) {
         for w in self.st.iter_mut() {
             with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
-            let m = nz + ng;
-            match rhs {
-                Some((target, false)) => Self::comp_rhs_stage::<false>(w, target, m, ng),
-                Some((target, true)) => Self::comp_rhs_stage::<true>(w, target, m, ng),
-                None => {
-                    let (it, res, cond) = (&w.it, &w.res, &mut w.cond);
-                    let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[..m], &it.lam_l[..m], &res.r_tu[..m], &res.r_tl[..m]);
-                    let (c_u, c_l, inv_tu, inv_tl) = (&res.c_u[..m], &res.c_l[..m], &cond.inv_tu[..m], &cond.inv_tl[..m]);
-                    for (i, q) in cond.q_row[..m].iter_mut().enumerate() {
-                        let qu = (lam_u[i] * r_tu[i] - c_u[i]) * inv_tu[i];
-                        let ql = (lam_l[i] * r_tl[i] - c_l[i]) * inv_tl[i];
-                        *q = qu - ql;
+                let m = nz + ng;
+                match rhs {
+                    Some((target, false)) => Self::comp_rhs_stage::<false>(w, target, m, ng),
+                    Some((target, true)) => Self::comp_rhs_stage::<true>(w, target, m, ng),
+                    None => {
+                        let (it, res, cond) = (&w.it, &w.res, &mut w.cond);
+                        let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[..m], &it.lam_l[..m], &res.r_tu[..m], &res.r_tl[..m]);
+                        let (c_u, c_l, inv_tu, inv_tl) = (&res.c_u[..m], &res.c_l[..m], &cond.inv_tu[..m], &cond.inv_tl[..m]);
+                        for (i, q) in cond.q_row[..m].iter_mut().enumerate() {
+                            let qu = (lam_u[i] * r_tu[i] - c_u[i]) * inv_tu[i];
+                            let ql = (lam_l[i] * r_tl[i] - c_l[i]) * inv_tl[i];
+                            *q = qu - ql;
+                        }
                     }
                 }
-            }
-            let (it, res, cond, side) = (&w.it, &w.res, &mut w.cond, &w.side);
-            {
-                let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[nz..m], &it.lam_l[nz..m], &res.r_tu[nz..m], &res.r_tl[nz..m]);
-                let (c_u, c_l, inv_tu, inv_tl) = (&res.c_u[nz..m], &res.c_l[nz..m], &cond.inv_tu[nz..m], &cond.inv_tl[nz..m]);
-                let (w_u, w_l, q_row) = (&cond.w_u[nz..m], &cond.w_l[nz..m], &mut cond.q_row[nz..m]);
-                let l2 = &side.l2[..ng];
-                let (lam_su, lam_sl, inv_su, inv_sl) = (&it.lam_su[..ng], &it.lam_sl[..ng], &cond.inv_su[..ng], &cond.inv_sl[..ng]);
-                let (r_su, r_sl, c_su, c_sl) = (&res.r_su[..ng], &res.r_sl[..ng], &res.c_su[..ng], &res.c_sl[..ng]);
-                let (rho_u, rho_l, big_q_u, big_q_l) = (&mut cond.rho_u[..ng], &mut cond.rho_l[..ng], &cond.big_q_u[..ng], &cond.big_q_l[..ng]);
-                // Only the soft sides in use (index lists of `load`); upper before lower for
-                // each row as in the flagged loop, and rows do not interact.
-                for &j in &side.on_su[..side.n_on_su] {
-                    // q~ = q - W rho / Q with rho = rho' + q, written as
-                    // (q (l2 + W_s) - W rho') / Q to avoid cancelling two huge terms when W >> W_s.
-                    if let (Some(q), Some(rho)) = (q_row.get_mut(j), rho_u.get_mut(j)) {
-                        let qu = (lam_u[j] * r_tu[j] - c_u[j]) * inv_tu[j];
-                        let ws = lam_su[j] * inv_su[j];
-                        let rho_p = -r_su[j] - c_su[j] * inv_su[j];
-                        *rho = rho_p + qu;
-                        let qt = (qu * (l2[j] + ws) - w_u[j] * rho_p) / big_q_u[j];
-                        *q += qt - qu;
+                let (it, res, cond, side) = (&w.it, &w.res, &mut w.cond, &w.side);
+                {
+                    let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[nz..m], &it.lam_l[nz..m], &res.r_tu[nz..m], &res.r_tl[nz..m]);
+                    let (c_u, c_l, inv_tu, inv_tl) = (&res.c_u[nz..m], &res.c_l[nz..m], &cond.inv_tu[nz..m], &cond.inv_tl[nz..m]);
+                    let (w_u, w_l, q_row) = (&cond.w_u[nz..m], &cond.w_l[nz..m], &mut cond.q_row[nz..m]);
+                    let l2 = &side.l2[..ng];
+                    let (lam_su, lam_sl, inv_su, inv_sl) = (&it.lam_su[..ng], &it.lam_sl[..ng], &cond.inv_su[..ng], &cond.inv_sl[..ng]);
+                    let (r_su, r_sl, c_su, c_sl) = (&res.r_su[..ng], &res.r_sl[..ng], &res.c_su[..ng], &res.c_sl[..ng]);
+                    let (rho_u, rho_l, big_q_u, big_q_l) = (&mut cond.rho_u[..ng], &mut cond.rho_l[..ng], &cond.big_q_u[..ng], &cond.big_q_l[..ng]);
+                    // Only the soft sides in use (index lists of `load`); upper before lower for
+                    // each row as in the flagged loop, and rows do not interact.
+                    for &j in &side.on_su[..side.n_on_su] {
+                        // q~ = q - W rho / Q with rho = rho' + q, written as
+                        // (q (l2 + W_s) - W rho') / Q to avoid cancelling two huge terms when W >> W_s.
+                        if let (Some(q), Some(rho)) = (q_row.get_mut(j), rho_u.get_mut(j)) {
+                            let qu = (lam_u[j] * r_tu[j] - c_u[j]) * inv_tu[j];
+                            let ws = lam_su[j] * inv_su[j];
+                            let rho_p = -r_su[j] - c_su[j] * inv_su[j];
+                            *rho = rho_p + qu;
+                            let qt = (qu * (l2[j] + ws) - w_u[j] * rho_p) / big_q_u[j];
+                            *q += qt - qu;
+                        }
+                    }
+                    for &j in &side.on_sl[..side.n_on_sl] {
+                        if let (Some(q), Some(rho)) = (q_row.get_mut(j), rho_l.get_mut(j)) {
+                            let ql = (lam_l[j] * r_tl[j] - c_l[j]) * inv_tl[j];
+                            let ws = lam_sl[j] * inv_sl[j];
+                            let rho_p = -r_sl[j] - c_sl[j] * inv_sl[j];
+                            *rho = rho_p + ql;
+                            let qt = (ql * (l2[j] + ws) - w_l[j] * rho_p) / big_q_l[j];
+                            // q_row holds q_u - q_l; the lower side enters with a minus sign.
+                            *q -= qt - ql;
+                        }
                     }
                 }
-                for &j in &side.on_sl[..side.n_on_sl] {
-                    if let (Some(q), Some(rho)) = (q_row.get_mut(j), rho_l.get_mut(j)) {
-                        let ql = (lam_l[j] * r_tl[j] - c_l[j]) * inv_tl[j];
-                        let ws = lam_sl[j] * inv_sl[j];
-                        let rho_p = -r_sl[j] - c_sl[j] * inv_sl[j];
-                        *rho = rho_p + ql;
-                        let qt = (ql * (l2[j] + ws) - w_l[j] * rho_p) / big_q_l[j];
-                        // q_row holds q_u - q_l; the lower side enters with a minus sign.
-                        *q -= qt - ql;
-                    }
+                let gc = &mut w.lq.gc[..nz];
+                for ((g, r), q) in gc.iter_mut().zip(&res.r_z[..nz]).zip(&cond.q_row[..nz]) {
+                    *g = r + q;
                 }
-            }
-            let gc = &mut w.lq.gc[..nz];
-            for ((g, r), q) in gc.iter_mut().zip(&res.r_z[..nz]).zip(&cond.q_row[..nz]) {
-                *g = r + q;
-            }
-            w.rows.mul_t_add_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, &cond.q_row[nz..], gc);
+                w.rows.mul_t_add_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, &cond.q_row[nz..], gc);
             });
         }
         riccati::solve::<_, NX, NU>(&mut self.st);
         for w in self.st.iter_mut() {
             with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
-            let m = nz + ng;
-            let (it, res, cond, side, step) = (&w.it, &w.res, &mut w.cond, &w.side, &mut w.step);
-            // Box rows are `dz` itself: only the general rows are formed (no small memcpy).
-            let rowv = &mut cond.rowv[..m];
-            w.rows.mul_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, step.z, &mut rowv[nz..]);
-            let (rowv, dz) = (&*rowv, &step.z[..nz]);
-            {
-                let (su_on, sl_on, rho_u, rho_l) = (&side.su_on[..ng], &side.sl_on[..ng], &cond.rho_u[..ng], &cond.rho_l[..ng]);
-                let (w_u, w_l, big_q_u, big_q_l) = (&cond.w_u[nz..m], &cond.w_l[nz..m], &cond.big_q_u[..ng], &cond.big_q_l[..ng]);
-                let (c_su, c_sl, lam_su, lam_sl) = (&res.c_su[..ng], &res.c_sl[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
-                let (inv_su, inv_sl, rv) = (&cond.inv_su[..ng], &cond.inv_sl[..ng], &rowv[nz..m]);
-                let (ds_u, ds_l) = (&mut step.s_u[..ng], &mut step.s_l[..ng]);
-                let (dlam_su, dlam_sl) = (&mut step.lam_su[..ng], &mut step.lam_sl[..ng]);
-                for j in 0..ng {
-                    let v = rv[j];
-                    let (mut dsu, mut dsl) = (0.0, 0.0);
-                    if su_on[j] {
-                        dsu = (rho_u[j] + w_u[j] * v) / big_q_u[j];
-                        dlam_su[j] = (-c_su[j] - lam_su[j] * dsu) * inv_su[j];
-                    } else {
-                        dlam_su[j] = 0.0;
+                let m = nz + ng;
+                let (it, res, cond, side, step) = (&w.it, &w.res, &mut w.cond, &w.side, &mut w.step);
+                // Box rows are `dz` itself: only the general rows are formed (no small memcpy).
+                let rowv = &mut cond.rowv[..m];
+                w.rows.mul_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, step.z, &mut rowv[nz..]);
+                let (rowv, dz) = (&*rowv, &step.z[..nz]);
+                {
+                    let (su_on, sl_on, rho_u, rho_l) = (&side.su_on[..ng], &side.sl_on[..ng], &cond.rho_u[..ng], &cond.rho_l[..ng]);
+                    let (w_u, w_l, big_q_u, big_q_l) = (&cond.w_u[nz..m], &cond.w_l[nz..m], &cond.big_q_u[..ng], &cond.big_q_l[..ng]);
+                    let (c_su, c_sl, lam_su, lam_sl) = (&res.c_su[..ng], &res.c_sl[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
+                    let (inv_su, inv_sl, rv) = (&cond.inv_su[..ng], &cond.inv_sl[..ng], &rowv[nz..m]);
+                    let (ds_u, ds_l) = (&mut step.s_u[..ng], &mut step.s_l[..ng]);
+                    let (dlam_su, dlam_sl) = (&mut step.lam_su[..ng], &mut step.lam_sl[..ng]);
+                    for j in 0..ng {
+                        let v = rv[j];
+                        let (mut dsu, mut dsl) = (0.0, 0.0);
+                        if su_on[j] {
+                            dsu = (rho_u[j] + w_u[j] * v) / big_q_u[j];
+                            dlam_su[j] = (-c_su[j] - lam_su[j] * dsu) * inv_su[j];
+                        } else {
+                            dlam_su[j] = 0.0;
+                        }
+                        if sl_on[j] {
+                            dsl = (rho_l[j] - w_l[j] * v) / big_q_l[j];
+                            dlam_sl[j] = (-c_sl[j] - lam_sl[j] * dsl) * inv_sl[j];
+                        } else {
+                            dlam_sl[j] = 0.0;
+                        }
+                        ds_u[j] = dsu;
+                        ds_l[j] = dsl;
                     }
-                    if sl_on[j] {
-                        dsl = (rho_l[j] - w_l[j] * v) / big_q_l[j];
-                        dlam_sl[j] = (-c_sl[j] - lam_sl[j] * dsl) * inv_sl[j];
-                    } else {
-                        dlam_sl[j] = 0.0;
-                    }
-                    ds_u[j] = dsu;
-                    ds_l[j] = dsl;
                 }
-            }
-            let (mu, ml, r_tu, r_tl) = (&side.mu[..m], &side.ml[..m], &res.r_tu[..m], &res.r_tl[..m]);
-            let (c_u, c_l, lam_u, lam_l) = (&res.c_u[..m], &res.c_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
-            let (inv_tu, inv_tl, ds_u, ds_l) = (&cond.inv_tu[..m], &cond.inv_tl[..m], &step.s_u[..ng], &step.s_l[..ng]);
-            let (dt_u, dt_l) = (&mut step.t_u[..m], &mut step.t_l[..m]);
-            let (dlam_u, dlam_l) = (&mut step.lam_u[..m], &mut step.lam_l[..m]);
-            // Box rows (no slack: `ds = +0`, the `+ 0.0` of the one-loop form, which keeps its
-            // signed zeros).
-            let (dt_bu, dt_gu) = dt_u.split_at_mut(nz);
-            let (dt_bl, dt_gl) = dt_l.split_at_mut(nz);
-            let (dlam_bu, dlam_gu) = dlam_u.split_at_mut(nz);
-            let (dlam_bl, dlam_gl) = dlam_l.split_at_mut(nz);
-            side_steps::<false>(
-                [&mu[..nz], &ml[..nz], &r_tu[..nz], &r_tl[..nz], &c_u[..nz], &c_l[..nz], &lam_u[..nz], &lam_l[..nz], &inv_tu[..nz], &inv_tl[..nz]],
-                dz,
-                [&[], &[]],
-                [dt_bu, dt_bl, dlam_bu, dlam_bl],
-            );
-            // General rows: every slice from row nz on, all of length m - nz.
-            side_steps::<true>(
-                [&mu[nz..], &ml[nz..], &r_tu[nz..], &r_tl[nz..], &c_u[nz..], &c_l[nz..], &lam_u[nz..], &lam_l[nz..], &inv_tu[nz..], &inv_tl[nz..]],
-                &rowv[nz..m],
-                [ds_u, ds_l],
-                [dt_gu, dt_gl, dlam_gu, dlam_gl],
-            );
+                let (mu, ml, r_tu, r_tl) = (&side.mu[..m], &side.ml[..m], &res.r_tu[..m], &res.r_tl[..m]);
+                let (c_u, c_l, lam_u, lam_l) = (&res.c_u[..m], &res.c_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
+                let (inv_tu, inv_tl, ds_u, ds_l) = (&cond.inv_tu[..m], &cond.inv_tl[..m], &step.s_u[..ng], &step.s_l[..ng]);
+                let (dt_u, dt_l) = (&mut step.t_u[..m], &mut step.t_l[..m]);
+                let (dlam_u, dlam_l) = (&mut step.lam_u[..m], &mut step.lam_l[..m]);
+                // Box rows (no slack: `ds = +0`, the `+ 0.0` of the one-loop form, which keeps its
+                // signed zeros).
+                let (dt_bu, dt_gu) = dt_u.split_at_mut(nz);
+                let (dt_bl, dt_gl) = dt_l.split_at_mut(nz);
+                let (dlam_bu, dlam_gu) = dlam_u.split_at_mut(nz);
+                let (dlam_bl, dlam_gl) = dlam_l.split_at_mut(nz);
+                side_steps::<false>(
+                    [&mu[..nz], &ml[..nz], &r_tu[..nz], &r_tl[..nz], &c_u[..nz], &c_l[..nz], &lam_u[..nz], &lam_l[..nz], &inv_tu[..nz], &inv_tl[..nz]],
+                    dz,
+                    [&[], &[]],
+                    [dt_bu, dt_bl, dlam_bu, dlam_bl],
+                );
+                // General rows: every slice from row nz on, all of length m - nz.
+                side_steps::<true>(
+                    [&mu[nz..], &ml[nz..], &r_tu[nz..], &r_tl[nz..], &c_u[nz..], &c_l[nz..], &lam_u[nz..], &lam_l[nz..], &inv_tu[nz..], &inv_tl[nz..]],
+                    &rowv[nz..m],
+                    [ds_u, ds_l],
+                    [dt_gu, dt_gl, dlam_gu, dlam_gl],
+                );
             });
         }
     }
@@ -1523,58 +1523,58 @@ impl<'a> QpSolverIn<'a> {
             let (prev, w) = cur.split_at_mut(k);
             let w = &mut w[0];
             with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
-            let m = nz + ng;
-            {
-                let (q_row, dlam_u, dlam_l) = (&mut w.cond.q_row[..m], &w.step.lam_u[..m], &w.step.lam_l[..m]);
-                for i in 0..m {
-                    q_row[i] = dlam_u[i] - dlam_l[i];
+                let m = nz + ng;
+                {
+                    let (q_row, dlam_u, dlam_l) = (&mut w.cond.q_row[..m], &w.step.lam_u[..m], &w.step.lam_l[..m]);
+                    for i in 0..m {
+                        q_row[i] = dlam_u[i] - dlam_l[i];
+                    }
                 }
-            }
-            // e_z = r_z + H dz + [A B]^T dpi_k - [dpi_{k-1}; 0] + rows^T dlam.
-            // Accumulated in place in `r_z` (which the defect replaces anyway): no copies.
-            la::gemv_n_sized(sized::<NX, NU, NG>(nz, ng), nz, nz, 1.0, hess(&w.qp, w.hreg, w.use_hreg), w.step.z, 1.0, w.res.r_z);
-            {
-                let (r_z, dz, q_row, u_shift) = (&mut w.res.r_z[..nz], &w.step.z[..nz], &w.cond.q_row[..nz], w.lq.u_shift);
-                for (r, d) in r_z[w.nx..].iter_mut().zip(&dz[w.nx..]) {
-                    *r += u_shift * d;
+                // e_z = r_z + H dz + [A B]^T dpi_k - [dpi_{k-1}; 0] + rows^T dlam.
+                // Accumulated in place in `r_z` (which the defect replaces anyway): no copies.
+                la::gemv_n_sized(sized::<NX, NU, NG>(nz, ng), nz, nz, 1.0, hess(&w.qp, w.hreg, w.use_hreg), w.step.z, 1.0, w.res.r_z);
+                {
+                    let (r_z, dz, q_row, u_shift) = (&mut w.res.r_z[..nz], &w.step.z[..nz], &w.cond.q_row[..nz], w.lq.u_shift);
+                    for (r, d) in r_z[w.nx..].iter_mut().zip(&dz[w.nx..]) {
+                        *r += u_shift * d;
+                    }
+                    for (r, q) in r_z.iter_mut().zip(q_row) {
+                        *r += q;
+                    }
                 }
-                for (r, q) in r_z.iter_mut().zip(q_row) {
-                    *r += q;
+                w.rows.mul_t_add_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, &w.cond.q_row[nz..], w.res.r_z);
+                if k < n {
+                    la::gemv_t_sized(sized::<NX, NU, NG>(nz, ng) && nx == NX, nx, nz, 1.0, &w.qp.ab, &w.step.pi, 1.0, &mut w.res.r_z);
                 }
-            }
-            w.rows.mul_t_add_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, &w.cond.q_row[nz..], w.res.r_z);
-            if k < n {
-                la::gemv_t_sized(sized::<NX, NU, NG>(nz, ng) && nx == NX, nx, nz, 1.0, &w.qp.ab, &w.step.pi, 1.0, &mut w.res.r_z);
-            }
-            if k > 0 {
-                for i in 0..nx {
-                    w.res.r_z[i] -= prev[k - 1].step.pi[i];
+                if k > 0 {
+                    for i in 0..nx {
+                        w.res.r_z[i] -= prev[k - 1].step.pi[i];
+                    }
                 }
-            }
-            {
-                let (r_su, r_sl, su_on, sl_on, l2) = (&mut w.res.r_su[..ng], &mut w.res.r_sl[..ng], &w.side.su_on[..ng], &w.side.sl_on[..ng], &w.side.l2[..ng]);
-                let (ds_u, ds_l, dlam_u, dlam_l) = (&w.step.s_u[..ng], &w.step.s_l[..ng], &w.step.lam_u[nz..m], &w.step.lam_l[nz..m]);
-                let (dlam_su, dlam_sl) = (&w.step.lam_su[..ng], &w.step.lam_sl[..ng]);
+                {
+                    let (r_su, r_sl, su_on, sl_on, l2) = (&mut w.res.r_su[..ng], &mut w.res.r_sl[..ng], &w.side.su_on[..ng], &w.side.sl_on[..ng], &w.side.l2[..ng]);
+                    let (ds_u, ds_l, dlam_u, dlam_l) = (&w.step.s_u[..ng], &w.step.s_l[..ng], &w.step.lam_u[nz..m], &w.step.lam_l[nz..m]);
+                    let (dlam_su, dlam_sl) = (&w.step.lam_su[..ng], &w.step.lam_sl[..ng]);
+                    for j in 0..ng {
+                        r_su[j] = if su_on[j] { r_su[j] + l2[j] * ds_u[j] - dlam_u[j] - dlam_su[j] } else { 0.0 };
+                        r_sl[j] = if sl_on[j] { r_sl[j] + l2[j] * ds_l[j] - dlam_l[j] - dlam_sl[j] } else { 0.0 };
+                    }
+                }
+                let first = if k == 0 { nx } else { 0 };
+                for i in first..nz {
+                    defect = defect.max(la::abs(w.res.r_z[i]));
+                }
                 for j in 0..ng {
-                    r_su[j] = if su_on[j] { r_su[j] + l2[j] * ds_u[j] - dlam_u[j] - dlam_su[j] } else { 0.0 };
-                    r_sl[j] = if sl_on[j] { r_sl[j] + l2[j] * ds_l[j] - dlam_l[j] - dlam_sl[j] } else { 0.0 };
+                    defect = defect.max(la::abs(w.res.r_su[j])).max(la::abs(w.res.r_sl[j]));
                 }
-            }
-            let first = if k == 0 { nx } else { 0 };
-            for i in first..nz {
-                defect = defect.max(la::abs(w.res.r_z[i]));
-            }
-            for j in 0..ng {
-                defect = defect.max(la::abs(w.res.r_su[j])).max(la::abs(w.res.r_sl[j]));
-            }
-            // The other rows of the Newton system hold exactly by construction.
-            w.res.r_tl.iter_mut().for_each(|v| *v = 0.0);
-            w.res.r_tu.iter_mut().for_each(|v| *v = 0.0);
-            w.res.c_l.iter_mut().for_each(|v| *v = 0.0);
-            w.res.c_u.iter_mut().for_each(|v| *v = 0.0);
-            w.res.c_sl.iter_mut().for_each(|v| *v = 0.0);
-            w.res.c_su.iter_mut().for_each(|v| *v = 0.0);
-            w.lq.rb.iter_mut().for_each(|v| *v = 0.0);
+                // The other rows of the Newton system hold exactly by construction.
+                w.res.r_tl.iter_mut().for_each(|v| *v = 0.0);
+                w.res.r_tu.iter_mut().for_each(|v| *v = 0.0);
+                w.res.c_l.iter_mut().for_each(|v| *v = 0.0);
+                w.res.c_u.iter_mut().for_each(|v| *v = 0.0);
+                w.res.c_sl.iter_mut().for_each(|v| *v = 0.0);
+                w.res.c_su.iter_mut().for_each(|v| *v = 0.0);
+                w.lq.rb.iter_mut().for_each(|v| *v = 0.0);
             });
         }
         if !(defect > thresh) {
@@ -1655,26 +1655,26 @@ impl<'a> QpSolverIn<'a> {
         let mut c = 0.0;
         for w in self.st.iter() {
             with_sizes_ref::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
-            let m = nz + ng;
-            let (it, st, side) = (&w.it, &w.step, &w.side);
-            let (t_u, t_l, lam_u, lam_l) = (&it.t_u[..m], &it.t_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
-            let (dt_u, dt_l, dlam_u, dlam_l) = (&st.t_u[..m], &st.t_l[..m], &st.lam_u[..m], &st.lam_l[..m]);
-            let (mu, ml) = (&side.mu[..m], &side.ml[..m]);
-            for i in 0..m {
-                c += mu[i] * (t_u[i] + alpha * dt_u[i]) * (lam_u[i] + alpha * dlam_u[i]);
-                c += ml[i] * (t_l[i] + alpha * dt_l[i]) * (lam_l[i] + alpha * dlam_l[i]);
-            }
-            let (s_u, s_l, lam_su, lam_sl) = (&it.s_u[..ng], &it.s_l[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
-            let (ds_u, ds_l, dlam_su, dlam_sl) = (&st.s_u[..ng], &st.s_l[..ng], &st.lam_su[..ng], &st.lam_sl[..ng]);
-            let (su_on, sl_on) = (&side.su_on[..ng], &side.sl_on[..ng]);
-            for j in 0..ng {
-                if su_on[j] {
-                    c += (s_u[j] + alpha * ds_u[j]) * (lam_su[j] + alpha * dlam_su[j]);
+                let m = nz + ng;
+                let (it, st, side) = (&w.it, &w.step, &w.side);
+                let (t_u, t_l, lam_u, lam_l) = (&it.t_u[..m], &it.t_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
+                let (dt_u, dt_l, dlam_u, dlam_l) = (&st.t_u[..m], &st.t_l[..m], &st.lam_u[..m], &st.lam_l[..m]);
+                let (mu, ml) = (&side.mu[..m], &side.ml[..m]);
+                for i in 0..m {
+                    c += mu[i] * (t_u[i] + alpha * dt_u[i]) * (lam_u[i] + alpha * dlam_u[i]);
+                    c += ml[i] * (t_l[i] + alpha * dt_l[i]) * (lam_l[i] + alpha * dlam_l[i]);
                 }
-                if sl_on[j] {
-                    c += (s_l[j] + alpha * ds_l[j]) * (lam_sl[j] + alpha * dlam_sl[j]);
+                let (s_u, s_l, lam_su, lam_sl) = (&it.s_u[..ng], &it.s_l[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
+                let (ds_u, ds_l, dlam_su, dlam_sl) = (&st.s_u[..ng], &st.s_l[..ng], &st.lam_su[..ng], &st.lam_sl[..ng]);
+                let (su_on, sl_on) = (&side.su_on[..ng], &side.sl_on[..ng]);
+                for j in 0..ng {
+                    if su_on[j] {
+                        c += (s_u[j] + alpha * ds_u[j]) * (lam_su[j] + alpha * dlam_su[j]);
+                    }
+                    if sl_on[j] {
+                        c += (s_l[j] + alpha * ds_l[j]) * (lam_sl[j] + alpha * dlam_sl[j]);
+                    }
                 }
-            }
             });
         }
         c / self.ncomp as f64
