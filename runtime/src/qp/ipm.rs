@@ -705,7 +705,7 @@ impl<'a> QpSolverIn<'a> {
         for (k, w) in self.st.iter().enumerate() {
             w.qp.check_finite(k)?;
         }
-        self.load();
+        self.load::<NX, NU, NG>();
         if self.settings.warm_start {
             self.init_warm();
         } else {
@@ -862,82 +862,85 @@ impl<'a> QpSolverIn<'a> {
 
     /// Derives what the iteration needs from the QP data: the Hessian's symmetric part (in
     /// place) and its convexified copy if one is selected, bounds with masks, penalties.
-    fn load(&mut self) {
+    fn load<const NX: usize, const NU: usize, const NG: usize>(&mut self) {
         let nx = self.nx;
         let mut ncomp = 0;
         let mut gmax: f64 = 0.0;
         let mut crossed = false;
         let (reg, eps) = (self.settings.regularization, self.settings.reg_eps);
+        let reg_work = &mut self.reg;
         for (k, w) in self.st.iter_mut().enumerate() {
-            let (nu, ng, nz) = (w.nu, w.ng, w.nz);
-            la::symmetrize(nz, w.qp.h);
-            w.rows.load(w.qp.cd);
-            w.use_hreg = regularize(reg, eps, nz, w.qp.h, w.hreg, &mut self.reg);
-            w.lq.u_shift = 0.0;
-            for v in w.qp.g.iter() {
-                gmax = gmax.max(la::abs(*v));
-            }
-            let s = &w.qp;
-            let side = &mut w.side;
-            // `hard`: a pair of sides with lower > upper makes the QP infeasible (soft rows
-            // may cross: their slacks absorb it).
-            let mut set = |i: usize, lo: f64, hi: f64, on: bool, hard: bool| {
-                let lo_on = on && lo != f64::NEG_INFINITY;
-                let hi_on = on && hi != f64::INFINITY;
-                side.ml[i] = if lo_on { 1.0 } else { 0.0 };
-                side.mu[i] = if hi_on { 1.0 } else { 0.0 };
-                side.lb[i] = if lo_on { lo } else { 0.0 };
-                side.ub[i] = if hi_on { hi } else { 0.0 };
-                if hard && lo_on && hi_on && lo > hi {
-                    crossed = true;
+            with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
+                let nu = w.nu;
+                la::symmetrize(nz, w.qp.h);
+                w.rows.load(w.qp.cd);
+                w.use_hreg = regularize(reg, eps, nz, w.qp.h, w.hreg, reg_work);
+                w.lq.u_shift = 0.0;
+                for v in w.qp.g.iter() {
+                    gmax = gmax.max(la::abs(*v));
                 }
-                usize::from(lo_on) + usize::from(hi_on)
-            };
-            for i in 0..nx {
-                // Bounds on x_0 are ignored: x_0 is fixed.
-                ncomp += set(i, s.lbx[i], s.ubx[i], k > 0, true);
-            }
-            for i in 0..nu {
-                ncomp += set(nx + i, s.lbu[i], s.ubu[i], true, true);
-            }
-            for i in 0..ng {
-                ncomp += set(nz + i, s.lg[i], s.ug[i], true, s.soft[i].is_none());
-            }
-            for i in 0..ng {
-                match s.soft[i] {
-                    Some(p) => {
-                        side.l1[i] = p.l1;
-                        side.l2[i] = p.l2;
-                        gmax = gmax.max(la::abs(p.l1));
-                        side.sl_on[i] = side.ml[nz + i] != 0.0;
-                        side.su_on[i] = side.mu[nz + i] != 0.0;
+                let s = &w.qp;
+                let side = &mut w.side;
+                // `hard`: a pair of sides with lower > upper makes the QP infeasible (soft rows
+                // may cross: their slacks absorb it).
+                let mut set = |i: usize, lo: f64, hi: f64, on: bool, hard: bool| {
+                    let lo_on = on && lo != f64::NEG_INFINITY;
+                    let hi_on = on && hi != f64::INFINITY;
+                    side.ml[i] = if lo_on { 1.0 } else { 0.0 };
+                    side.mu[i] = if hi_on { 1.0 } else { 0.0 };
+                    side.lb[i] = if lo_on { lo } else { 0.0 };
+                    side.ub[i] = if hi_on { hi } else { 0.0 };
+                    if hard && lo_on && hi_on && lo > hi {
+                        crossed = true;
                     }
-                    None => {
-                        side.l1[i] = 0.0;
-                        side.l2[i] = 0.0;
-                        side.sl_on[i] = false;
-                        side.su_on[i] = false;
-                    }
+                    usize::from(lo_on) + usize::from(hi_on)
+                };
+                for i in 0..nx {
+                    // Bounds on x_0 are ignored: x_0 is fixed.
+                    ncomp += set(i, s.lbx[i], s.ubx[i], k > 0, true);
                 }
-                ncomp += usize::from(side.sl_on[i]) + usize::from(side.su_on[i]);
-            }
-            // Index lists (monomorphic loops: no call per entry). `on` is as long as `flags`.
-            fn list<T: Copy>(on: &mut [usize], flags: &[T], is_on: impl Fn(T) -> bool) -> usize {
-                let mut n = 0;
-                for (i, &f) in flags.iter().enumerate() {
-                    if is_on(f) {
-                        if let Some(slot) = on.get_mut(n) {
-                            *slot = i;
+                for i in 0..nu {
+                    ncomp += set(nx + i, s.lbu[i], s.ubu[i], true, true);
+                }
+                for i in 0..ng {
+                    ncomp += set(nz + i, s.lg[i], s.ug[i], true, s.soft[i].is_none());
+                }
+                for i in 0..ng {
+                    match s.soft[i] {
+                        Some(p) => {
+                            side.l1[i] = p.l1;
+                            side.l2[i] = p.l2;
+                            gmax = gmax.max(la::abs(p.l1));
+                            side.sl_on[i] = side.ml[nz + i] != 0.0;
+                            side.su_on[i] = side.mu[nz + i] != 0.0;
                         }
-                        n += 1;
+                        None => {
+                            side.l1[i] = 0.0;
+                            side.l2[i] = 0.0;
+                            side.sl_on[i] = false;
+                            side.su_on[i] = false;
+                        }
                     }
+                    ncomp += usize::from(side.sl_on[i]) + usize::from(side.su_on[i]);
                 }
-                n
-            }
-            side.n_on_u = list(side.on_u, side.mu, |v: f64| v != 0.0);
-            side.n_on_l = list(side.on_l, side.ml, |v: f64| v != 0.0);
-            side.n_on_su = list(side.on_su, side.su_on, |f: bool| f);
-            side.n_on_sl = list(side.on_sl, side.sl_on, |f: bool| f);
+                // Index lists (monomorphic loops: no call per entry). `on` is as long as `flags`.
+                fn list<T: Copy>(on: &mut [usize], flags: &[T], is_on: impl Fn(T) -> bool) -> usize {
+                    let mut n = 0;
+                    for (i, &f) in flags.iter().enumerate() {
+                        if is_on(f) {
+                            if let Some(slot) = on.get_mut(n) {
+                                *slot = i;
+                            }
+                            n += 1;
+                        }
+                    }
+                    n
+                }
+                side.n_on_u = list(side.on_u, side.mu, |v: f64| v != 0.0);
+                side.n_on_l = list(side.on_l, side.ml, |v: f64| v != 0.0);
+                side.n_on_su = list(side.on_su, side.su_on, |f: bool| f);
+                side.n_on_sl = list(side.on_sl, side.sl_on, |f: bool| f);
+            });
         }
         self.ncomp = ncomp;
         self.cost_scale = 1.0 + gmax;
