@@ -510,11 +510,18 @@ pub(crate) fn gemv_t_into(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], 
 /// [`gemv_t`] with `beta = 1`, without the copy.
 #[inline]
 pub fn gemv_t_from(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], base: &[f64], y: &mut [f64]) {
+    // small dot lengths get a compile-time-constant copy (same operations, as in `gemv_t`)
     match m {
         #[cfg(feature = "fixed-size-kernels")]
         4 => gemv_t_into(4, n, alpha, a, x, 1.0, base, y),
         #[cfg(feature = "fixed-size-kernels")]
+        5 => gemv_t_into(5, n, alpha, a, x, 1.0, base, y),
+        #[cfg(feature = "fixed-size-kernels")]
+        6 => gemv_t_into(6, n, alpha, a, x, 1.0, base, y),
+        #[cfg(feature = "fixed-size-kernels")]
         7 => gemv_t_into(7, n, alpha, a, x, 1.0, base, y),
+        #[cfg(feature = "fixed-size-kernels")]
+        8 => gemv_t_into(8, n, alpha, a, x, 1.0, base, y),
         _ => gemv_t_into(m, n, alpha, a, x, 1.0, base, y),
     }
 }
