@@ -157,10 +157,10 @@ pub trait OcpKernels {
     /// Names, dimensions and defaults.
     fn info(&self) -> &ModelInfo;
 
-    /// The QP's Riccati recursion for this model: generated models return the copy compiled
-    /// for their own stage sizes, `StageKernels::sized::<NX, NU, NH>()` (the sizes are known when
-    /// the bindings are generated); the default is the general one. Both give the same
-    /// results; the sized one is faster.
+    /// The QP's interior-point iteration for this model: generated models return the copy
+    /// compiled for their own stage sizes, `StageKernels::sized::<NX, NU, NH>()` (the sizes are
+    /// known when the bindings are generated); the default is the general one. Both give the
+    /// same results bit for bit; the sized one is faster.
     fn stage_kernels(&self) -> crate::qp::StageKernels {
         crate::qp::StageKernels::general()
     }

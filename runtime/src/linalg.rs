@@ -380,7 +380,7 @@ impl F2 {
 /// where the sizes are: the kernel is then specialised to them); the same operations either way.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub fn gemv_n_sized(inline_sizes: bool, m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
+pub(crate) fn gemv_n_sized(inline_sizes: bool, m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
     if inline_sizes {
         // (`m`, `n` are known to the compiler here where the caller's test implies them)
         gemv_n_k(m, n, alpha, a, x, beta, y)
@@ -392,7 +392,7 @@ pub fn gemv_n_sized(inline_sizes: bool, m: usize, n: usize, alpha: f64, a: &[f64
 /// [`gemv_t`] as [`gemv_n_sized`] is [`gemv_n`].
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub fn gemv_t_sized(inline_sizes: bool, m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
+pub(crate) fn gemv_t_sized(inline_sizes: bool, m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
     if inline_sizes {
         gemv_t_k(m, n, alpha, a, x, beta, y)
     } else {
@@ -432,37 +432,50 @@ pub fn gemv_t(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y
 #[inline(always)]
 pub(crate) fn gemv_t_k(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
     debug_assert!(a.len() >= m * n && x.len() >= m && y.len() >= n);
+    let y = &mut y[..n];
     if m == 0 {
-        for yj in y[..n].iter_mut() {
+        for yj in y.iter_mut() {
             *yj = if beta == 0.0 { 0.0 } else { beta * *yj };
         }
         return;
     }
+    gemv_t_dots(m, n, a, x, |j, d| {
+        if let Some(yj) = y.get_mut(j) {
+            *yj = if beta == 0.0 { alpha * d } else { beta * *yj + alpha * d };
+        }
+    });
+}
+
+/// The `n` dot products `a_j . x` of [`gemv_t_k`] (`m > 0`: the columns `a_j` of the `m x n`
+/// matrix `a`), handed to `put(j, a_j . x)` in order of `j`: four columns per `dot_block`, then
+/// a pair, then one, each summed as [`dot`] sums it.
+#[inline(always)]
+fn gemv_t_dots(m: usize, n: usize, a: &[f64], x: &[f64], mut put: impl FnMut(usize, f64)) {
     let x = &x[..m];
-    let y = &mut y[..n];
     let mut cols = a[..m * n].chunks_exact(4 * m);
-    let mut ys = y.chunks_exact_mut(4);
-    for (quad, yq) in (&mut cols).zip(&mut ys) {
+    let mut j = 0;
+    for quad in &mut cols {
         let (c0, rest) = quad.split_at(m);
         let (c1, rest) = rest.split_at(m);
         let (c2, c3) = rest.split_at(m);
         // dot(c_i, x): `dot` sums `x . col` and `col . x` alike (products commute).
         let [d] = dot_block([c0, c1, c2, c3], [x]);
-        for (yj, dj) in yq.iter_mut().zip(d) {
-            *yj = if beta == 0.0 { alpha * dj } else { beta * *yj + alpha * dj };
+        for dj in d {
+            put(j, dj);
+            j += 1;
         }
     }
     let mut cols = cols.remainder().chunks_exact(2 * m);
-    let mut ys = ys.into_remainder().chunks_exact_mut(2);
-    for (pair, yp) in (&mut cols).zip(&mut ys) {
+    for pair in &mut cols {
         let (c0, c1) = pair.split_at(m);
         let (d0, d1) = dot2(c0, c1, x);
-        yp[0] = if beta == 0.0 { alpha * d0 } else { beta * yp[0] + alpha * d0 };
-        yp[1] = if beta == 0.0 { alpha * d1 } else { beta * yp[1] + alpha * d1 };
+        put(j, d0);
+        put(j + 1, d1);
+        j += 2;
     }
-    for (yj, col) in ys.into_remainder().iter_mut().zip(cols.remainder().chunks_exact(m)) {
-        let d = dot(col, x);
-        *yj = if beta == 0.0 { alpha * d } else { beta * *yj + alpha * d };
+    for col in cols.remainder().chunks_exact(m) {
+        put(j, dot(col, x));
+        j += 1;
     }
 }
 
@@ -478,32 +491,11 @@ pub(crate) fn gemv_t_into(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], 
         }
         return;
     }
-    let x = &x[..m];
-    let mut cols = a[..m * n].chunks_exact(4 * m);
-    let mut ys = y.chunks_exact_mut(4);
-    let mut bs = base.chunks_exact(4);
-    for ((quad, yq), bq) in (&mut cols).zip(&mut ys).zip(&mut bs) {
-        let (c0, rest) = quad.split_at(m);
-        let (c1, rest) = rest.split_at(m);
-        let (c2, c3) = rest.split_at(m);
-        let [d] = dot_block([c0, c1, c2, c3], [x]);
-        for ((yj, dj), bj) in yq.iter_mut().zip(d).zip(bq) {
-            *yj = beta * *bj + alpha * dj;
+    gemv_t_dots(m, n, a, x, |j, d| {
+        if let (Some(yj), Some(bj)) = (y.get_mut(j), base.get(j)) {
+            *yj = beta * *bj + alpha * d;
         }
-    }
-    let mut cols = cols.remainder().chunks_exact(2 * m);
-    let mut ys = ys.into_remainder().chunks_exact_mut(2);
-    let mut bs = bs.remainder().chunks_exact(2);
-    for ((pair, yp), bp) in (&mut cols).zip(&mut ys).zip(&mut bs) {
-        let (c0, c1) = pair.split_at(m);
-        let (d0, d1) = dot2(c0, c1, x);
-        yp[0] = beta * bp[0] + alpha * d0;
-        yp[1] = beta * bp[1] + alpha * d1;
-    }
-    for ((yj, col), bj) in ys.into_remainder().iter_mut().zip(cols.remainder().chunks_exact(m)).zip(bs.remainder()) {
-        let d = dot(col, x);
-        *yj = beta * *bj + alpha * d;
-    }
+    });
 }
 
 /// `y = base + alpha A^T x` (`A` is `m x n`): the operations of copying `base` into `y` and

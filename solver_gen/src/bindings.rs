@@ -403,8 +403,8 @@ pub fn model_module(m: &Manifest) -> Result<TokenStream, Error> {
         }
     };
 
-    // The QP's Riccati recursion compiled for this model's stage sizes (the runtime's sized
-    // copy needs both positive; otherwise the trait's default, the general one).
+    // The QP's interior-point iteration compiled for this model's stage sizes (the runtime's
+    // sized copy needs nx, nu > 0; otherwise the trait's default, the general one).
     let stage_kernels = if nx > 0 && nu > 0 {
         quote! {
             fn stage_kernels(&self) -> ::mpc_runtime::StageKernels {

@@ -488,7 +488,7 @@ fn solve_with<const NX: usize, const NU: usize, const NG: usize>(qp: &mut QpSolv
 /// Whether stage `w` has the sizes of the sized copy `<NX, NU, NG>` (never for `NX = 0`).
 #[inline(always)]
 fn is_sized<const NX: usize, const NU: usize, const NG: usize>(w: &StageWork<'_>) -> bool {
-    NX > 0 && NU > 0 && w.nx == NX && w.nu == NU && w.ng == NG
+    sized::<NX, NU, NG>(w.nz, w.ng) && w.nx == NX
 }
 
 /// Whether `(nz, ng)` are the sized copy's stage sizes: a constant `true` inside the sized
@@ -800,7 +800,7 @@ impl<'a> QpSolverIn<'a> {
             } else {
                 // Predictor (affine scaling) direction.
                 self.newton_step::<NX, NU, NG>(Some((0.0, false)));
-                let a_aff = self.step_length::<NX, NU, NG>(1.0);
+                let a_aff = self.step_length(1.0);
                 let mu_aff = self.mu_after::<NX, NU, NG>(a_aff);
                 let sigma = {
                     let ratio = (mu_aff / r.mu).clamp(0.0, 1.0);
@@ -819,14 +819,14 @@ impl<'a> QpSolverIn<'a> {
                 }
                 self.newton_step::<NX, NU, NG>(Some((target, true)));
                 self.refine_all::<NX, NU, NG>(r.stat, refine_passes);
-                let mut a = self.step_length::<NX, NU, NG>(TAU);
+                let mut a = self.step_length(TAU);
                 if a < CORRECTOR_GUARD * a_aff {
                     // The second-order term hurt (it can near the solution): take the centred
                     // Newton direction without it (`refine` overwrote the residuals).
                     self.residuals::<NX, NU, NG>();
                     self.newton_step::<NX, NU, NG>(Some((target, false)));
                     self.refine_all::<NX, NU, NG>(r.stat, refine_passes);
-                    a = self.step_length::<NX, NU, NG>(TAU);
+                    a = self.step_length(TAU);
                 }
                 a
             };
@@ -835,7 +835,7 @@ impl<'a> QpSolverIn<'a> {
             } else {
                 stalled = 0;
             }
-            self.update::<NX, NU, NG>(alpha);
+            self.update(alpha);
         }
         report.objective = self.objective();
         Ok(report)
@@ -1627,7 +1627,7 @@ impl<'a> QpSolverIn<'a> {
     ///
     /// Only the active sides and the soft slacks in use are visited (index lists of `load`),
     /// upper sides first: the minimum of the same ratios as the masked row loop.
-    fn step_length<const NX: usize, const NU: usize, const NG: usize>(&self, frac: f64) -> f64 {
+    fn step_length(&self, frac: f64) -> f64 {
         #[inline(always)]
         fn ratio(mut amax: f64, on: &[usize], v: &[f64], dv: &[f64], lam: &[f64], dlam: &[f64]) -> f64 {
             for &i in on {
@@ -1683,7 +1683,7 @@ impl<'a> QpSolverIn<'a> {
         c / self.ncomp as f64
     }
 
-    fn update<const NX: usize, const NU: usize, const NG: usize>(&mut self, alpha: f64) {
+    fn update(&mut self, alpha: f64) {
         let axpy = |y: &mut [f64], x: &[f64]| {
             for (a, b) in y.iter_mut().zip(x) {
                 *a += alpha * b;
@@ -1960,4 +1960,27 @@ fn check_solution_shapes(qp: &OcpQp, sol: &QpSolution) -> Result<(), QpError> {
         dim("sol.su", s.ng, sol.su[k].len())?;
     }
     Ok(())
+}
+
+#[cfg(all(test, feature = "alloc"))]
+mod tests {
+    use super::*;
+
+    /// The sized copy is taken on exactly the stages of its sizes: stages 0..N of a solver
+    /// shaped (nx, nu, ng), not the terminal stage (no inputs), and none for other sizes.
+    #[test]
+    fn the_sized_copy_applies_to_the_stages_of_its_sizes() {
+        let dims = QpDims { n: 5, nx: 7, nu: 4, ng: 12, ng_e: 3 };
+        let solver = QpSolverIn::with_dims(dims, QpSettings::default()).unwrap();
+        let n = solver.st.len() - 1;
+        for (k, w) in solver.st.iter().enumerate() {
+            assert_eq!(is_sized::<7, 4, 12>(w), k < n, "stage {k}");
+            assert!(!is_sized::<7, 4, 11>(w) && !is_sized::<7, 3, 12>(w) && !is_sized::<6, 5, 12>(w), "stage {k}");
+            assert!(!is_sized::<0, 0, 0>(w), "stage {k}");
+        }
+        assert_eq!(solver.stage_kernels().sizes(), None);
+        let mut solver = solver;
+        solver.set_stage_kernels(StageKernels::sized::<7, 4, 12>());
+        assert_eq!(solver.stage_kernels().sizes(), Some((7, 4, 12)));
+    }
 }

@@ -81,19 +81,11 @@ impl RowCols {
     pub(crate) fn mul_k(&self, sized: bool, nz: usize, ng: usize, cd: &[f64], x: &[f64], out: &mut [f64]) {
         let (p, j0) = (self.p, self.j0);
         if !self.compact(&x[..nz]) {
-            if sized {
-                la::gemv_n_k(ng, nz, 1.0, cd, x, 0.0, out);
-            } else {
-                la::gemv_n(ng, nz, 1.0, cd, x, 0.0, out);
-            }
+            la::gemv_n_sized(sized, ng, nz, 1.0, cd, x, 0.0, out);
             return;
         }
         let span = &cd[j0 * ng..(j0 + p) * ng];
-        if sized {
-            la::gemv_n_k(ng, p, 1.0, span, &x[j0..j0 + p], 0.0, out);
-        } else {
-            la::gemv_n(ng, p, 1.0, span, &x[j0..j0 + p], 0.0, out);
-        }
+        la::gemv_n_sized(sized, ng, p, 1.0, span, &x[j0..j0 + p], 0.0, out);
     }
 
     /// `y = y + [C D]^T q` (`q` has `ng` entries, `y` has `nz`): `gemv_t(ng, nz, 1, cd, q, 1, y)`
@@ -108,11 +100,7 @@ impl RowCols {
     pub(crate) fn mul_t_add_k(&self, sized: bool, nz: usize, ng: usize, cd: &[f64], q: &[f64], y: &mut [f64]) {
         let (p, j0) = (self.p, self.j0);
         if !self.compact(&q[..ng]) {
-            if sized {
-                la::gemv_t_k(ng, nz, 1.0, cd, q, 1.0, y);
-            } else {
-                la::gemv_t(ng, nz, 1.0, cd, q, 1.0, y);
-            }
+            la::gemv_t_sized(sized, ng, nz, 1.0, cd, q, 1.0, y);
             return;
         }
         // A zero column's entry: `1 * y + 1 * (+0)`, as the dense kernel computes it.
@@ -123,11 +111,7 @@ impl RowCols {
         // `1 * y + 1 * d` from the original `y`. Both agree: `(y + 0) + d == y + d` for every
         // `d` that is not `-0`, and a dot product is never `-0`.
         let span = &cd[j0 * ng..(j0 + p) * ng];
-        if sized {
-            la::gemv_t_k(ng, p, 1.0, span, q, 1.0, &mut y[j0..j0 + p]);
-        } else {
-            la::gemv_t(ng, p, 1.0, span, q, 1.0, &mut y[j0..j0 + p]);
-        }
+        la::gemv_t_sized(sized, ng, p, 1.0, span, q, 1.0, &mut y[j0..j0 + p]);
     }
 
     /// `c += [C D]^T diag(w) [C D]` (`c` is `nz x nz`): `syrk_tn_diag(nz, ng, cd, w, c)`;

@@ -2,7 +2,7 @@
 //! against the general one: the same QP gives bit-for-bit the same report and solution.
 //!
 //! The random QPs draw the number of general rows per stage, so some stages have the sized
-//! copy's sizes and take it, the others (and the terminal stage) the general code; soft rows,
+//! copy's sizes (and take it), the others and the terminal stage the general code; soft rows,
 //! semidefinite Hessians, tight bounds and every regularisation are covered.
 
 use crate::qp_common;
@@ -50,8 +50,9 @@ fn compare<const NX: usize, const NU: usize, const NG: usize>(seed: u64, cases: 
 
 #[test]
 fn the_sized_iteration_gives_the_general_results_bit_for_bit() {
-    // canal-bench's sizes, a small model and one without general rows; each run must have
-    // taken the sized copy on some stages (else the comparison proves nothing).
+    // canal-bench's sizes, a small model and one without general rows; each run must contain
+    // stages of the sized copy's sizes (else the comparison proves nothing). That exactly those
+    // stages take the sized code is the unit test in `qp/ipm.rs`.
     assert!(compare::<7, 4, 12>(11, 12) > 0);
     assert!(compare::<3, 2, 2>(12, 25) > 0);
     assert!(compare::<2, 1, 0>(13, 25) > 0);
