@@ -14,6 +14,37 @@ pub fn abs(x: f64) -> f64 {
     f64::from_bits(x.to_bits() & !(1u64 << 63))
 }
 
+/// `max(init, v_0, v_1, ...)` as a chain of `f64::max` gives it when `init` is not NaN: NaN
+/// entries are passed over. A maximum does not depend on the order it is taken in (up to the
+/// sign of a zero result), so four lanes run side by side (`a > m ? a : m` is one `maxpd`).
+#[inline(always)]
+pub(crate) fn max_of(init: f64, v: &[f64]) -> f64 {
+    max_by(init, v, |x| x)
+}
+
+/// `max(init, |v_0|, |v_1|, ...)`, as [`max_of`].
+#[inline(always)]
+pub(crate) fn max_abs(init: f64, v: &[f64]) -> f64 {
+    max_by(init, v, abs)
+}
+
+#[inline(always)]
+fn max_by(init: f64, v: &[f64], f: impl Fn(f64) -> f64) -> f64 {
+    let pick = |m: f64, x: f64| if x > m { x } else { m };
+    let mut acc = [init; 4];
+    let mut chunks = v.chunks_exact(4);
+    for c in &mut chunks {
+        for l in 0..4 {
+            acc[l] = pick(acc[l], f(c[l]));
+        }
+    }
+    let mut m = pick(pick(acc[0], acc[1]), pick(acc[2], acc[3]));
+    for &x in chunks.remainder() {
+        m = pick(m, f(x));
+    }
+    m
+}
+
 /// `y = beta * y + alpha * A x`, `A` is `m x n`.
 #[inline]
 pub fn gemv_n(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {

@@ -198,6 +198,22 @@ struct StageResiduals<'a> {
     c_su: &'a mut [f64],
 }
 
+impl<'a> StageResiduals<'a> {
+    fn new(a: &mut Arena<'a>, nz: usize, m: usize, ng: usize) -> Self {
+        StageResiduals {
+            r_z: a.zeros(nz),
+            r_tl: a.zeros(m),
+            r_tu: a.zeros(m),
+            r_sl: a.zeros(ng),
+            r_su: a.zeros(ng),
+            c_l: a.zeros(m),
+            c_u: a.zeros(m),
+            c_sl: a.zeros(ng),
+            c_su: a.zeros(ng),
+        }
+    }
+}
+
 /// Barrier weights and condensation scratch of one stage.
 #[derive(Debug)]
 struct Condensation<'a> {
@@ -240,6 +256,11 @@ pub(crate) struct StageWork<'a> {
     /// Last accepted iterate of the end-game.
     saved: Vectors<'a>,
     res: StageResiduals<'a>,
+    /// The defect of the Newton system during iterative refinement, kept apart so that `res`
+    /// still holds the iterate's residuals afterwards (nothing has to recompute them).
+    defect: StageResiduals<'a>,
+    /// `lq.rb` while a refinement solve runs on the defect (whose dynamics rows are zero).
+    rb_bk: &'a mut [f64],
     cond: Condensation<'a>,
     lq: LqStage<'a>,
     /// The span of the nonzero columns of `[C D]` (found when a solve starts).
@@ -329,17 +350,9 @@ impl<'a> StageWork<'a> {
             step: Vectors::new(a, nz, nxd, m, ng),
             bk: Vectors::new(a, nz, nxd, m, ng),
             saved: Vectors::new(a, nz, nxd, m, ng),
-            res: StageResiduals {
-                r_z: a.zeros(nz),
-                r_tl: a.zeros(m),
-                r_tu: a.zeros(m),
-                r_sl: a.zeros(ng),
-                r_su: a.zeros(ng),
-                c_l: a.zeros(m),
-                c_u: a.zeros(m),
-                c_sl: a.zeros(ng),
-                c_su: a.zeros(ng),
-            },
+            res: StageResiduals::new(a, nz, m, ng),
+            defect: StageResiduals::new(a, nz, m, ng),
+            rb_bk: a.zeros(nxd),
             cond: Condensation {
                 w_l: a.zeros(m),
                 w_u: a.zeros(m),
@@ -784,15 +797,20 @@ impl<'a> QpSolverIn<'a> {
             it += 1;
             self.weights::<NX, NU, NG>();
             let reduced = (self.settings.regularization == Regularization::Reduced).then_some(self.settings.reg_eps);
-            if riccati::factor::<_, NX, NU>(&mut self.st, reduced).is_err() {
-                if polishing {
-                    // The saved iterate is still the current one (nothing was updated).
-                    report.status = QpStatus::Solved;
-                } else {
-                    report.status = QpStatus::NumericalFailure;
+            // `shifted`: the factorisation added a shift to some input block, which is part of
+            // the Hessian from now on, so the residuals above no longer describe this QP.
+            let shifted = match riccati::factor::<_, NX, NU>(&mut self.st, reduced) {
+                Ok(shifted) => shifted,
+                Err(_) => {
+                    if polishing {
+                        // The saved iterate is still the current one (nothing was updated).
+                        report.status = QpStatus::Solved;
+                    } else {
+                        report.status = QpStatus::NumericalFailure;
+                    }
+                    break;
                 }
-                break;
-            }
+            };
             let alpha = if self.ncomp == 0 {
                 // No inequalities: one Newton step solves the equality-constrained QP.
                 self.newton_step::<NX, NU, NG>(Some((0.0, false)));
@@ -818,14 +836,17 @@ impl<'a> QpSolverIn<'a> {
                     target = target.max(LAG_HOLD * r.mu);
                 }
                 self.newton_step::<NX, NU, NG>(Some((target, true)));
-                self.refine_all::<NX, NU, NG>(r.stat, refine_passes);
+                self.refine_all::<NX, NU, NG>(r.stat, refine_passes, !shifted);
                 let mut a = self.step_length(TAU);
                 if a < CORRECTOR_GUARD * a_aff {
                     // The second-order term hurt (it can near the solution): take the centred
-                    // Newton direction without it (`refine` overwrote the residuals).
-                    self.residuals::<NX, NU, NG>();
+                    // Newton direction without it (`refine` keeps the residuals; they only need
+                    // recomputing for a Hessian shifted since they were formed).
+                    if shifted {
+                        self.residuals::<NX, NU, NG>();
+                    }
                     self.newton_step::<NX, NU, NG>(Some((target, false)));
-                    self.refine_all::<NX, NU, NG>(r.stat, refine_passes);
+                    self.refine_all::<NX, NU, NG>(r.stat, refine_passes, true);
                     a = self.step_length(TAU);
                 }
                 a
@@ -835,7 +856,7 @@ impl<'a> QpSolverIn<'a> {
             } else {
                 stalled = 0;
             }
-            self.update(alpha);
+            self.update::<NX, NU, NG>(alpha);
         }
         report.objective = self.objective();
         Ok(report)
@@ -1129,12 +1150,9 @@ impl<'a> QpSolverIn<'a> {
                 {
                     let (pc, ph) = (&mut cond.q_row[..nz], &mut cond.rowv[..nz]);
                     side_residuals::<false>([z, &[], &[], mu, ml, ub, lb, t_u, t_l, lam_u, lam_l], [&mut r_tu[..nz], &mut r_tl[..nz], pc, ph]);
-                    let (pc, ph, r_tu, r_tl) = (&cond.q_row[..nz], &cond.rowv[..nz], &r_tu[..nz], &r_tl[..nz]);
-                    let (lam_u, lam_l) = (&lam_u[..nz], &lam_l[..nz]);
+                    let (pc, ph) = (&cond.q_row[..nz], &cond.rowv[..nz]);
                     for i in 0..nz {
-                        ineq = ineq.max(la::abs(r_tu[i])).max(la::abs(r_tl[i]));
                         comp += pc[i];
-                        ynorm = ynorm.max(lam_u[i]).max(lam_l[i]);
                         // h^T y: constant parts -ub and lb.
                         hty += ph[i];
                     }
@@ -1153,9 +1171,7 @@ impl<'a> QpSolverIn<'a> {
                             let (su, sl) = (s_u[j], s_l[j]);
                             r_tu[j] = mu[j] * (rv[j] - ub[j] - su + t_u[j]);
                             r_tl[j] = ml[j] * (lb[j] - sl - rv[j] + t_l[j]);
-                            ineq = ineq.max(la::abs(r_tu[j])).max(la::abs(r_tl[j]));
                             comp += mu[j] * t_u[j] * lam_u[j] + ml[j] * t_l[j] * lam_l[j];
-                            ynorm = ynorm.max(lam_u[j]).max(lam_l[j]);
                             // h^T y: constant parts -ub and lb (x_0 is constant at stage 0).
                             let mut cx = 0.0;
                             for c in 0..nx {
@@ -1170,13 +1186,14 @@ impl<'a> QpSolverIn<'a> {
                         side_residuals::<true>([rv, s_u, s_l, mu, ml, ub, lb, t_u, t_l, lam_u, lam_l], [&mut *r_tu, &mut *r_tl, pc, ph]);
                         let (pc, ph) = (&cond.q_row[nz..m], &res.r_su[..g]);
                         for j in 0..g {
-                            ineq = ineq.max(la::abs(r_tu[j])).max(la::abs(r_tl[j]));
                             comp += pc[j];
-                            ynorm = ynorm.max(lam_u[j]).max(lam_l[j]);
                             hty += ph[j];
                         }
                     }
                 }
+                // The maxima of every row (their order does not matter, see `la::max_of`).
+                ineq = la::max_abs(la::max_abs(ineq, r_tu), r_tl);
+                ynorm = la::max_of(la::max_of(ynorm, lam_u), lam_l);
                 // Stationarity, first without the cost (G^T y) for the certificate.
                 let q_row = &mut cond.q_row[..m];
                 for i in 0..m {
@@ -1187,9 +1204,7 @@ impl<'a> QpSolverIn<'a> {
                 rows.mul_t_add_k(sized::<NX, NU, NG>(nz, ng), nz, ng, qp.cd, &q_row[nz..], r_z);
                 if k < n {
                     la::gemv_t_sized(sized::<NX, NU, NG>(nz, ng) && nx == NX, nx, nz, 1.0, qp.ab, it.pi, 1.0, r_z);
-                    for &p in it.pi.iter() {
-                        ynorm = ynorm.max(la::abs(p));
-                    }
+                    ynorm = la::max_abs(ynorm, it.pi);
                 }
                 if k > 0 {
                     let pprev = &prev[k - 1].it.pi[..nx];
@@ -1198,9 +1213,7 @@ impl<'a> QpSolverIn<'a> {
                     }
                 }
                 let first = if k == 0 { nx } else { 0 };
-                for v in &r_z[first..] {
-                    gty = gty.max(la::abs(*v));
-                }
+                gty = la::max_abs(gty, &r_z[first..]);
                 la::gemv_n_sized(sized::<NX, NU, NG>(nz, ng), nz, nz, 1.0, hess(qp, w.hreg, w.use_hreg), z, 1.0, r_z);
                 for (v, g) in r_z.iter_mut().zip(&qp.g[..nz]) {
                     *v += g;
@@ -1209,9 +1222,7 @@ impl<'a> QpSolverIn<'a> {
                 for (v, zi) in r_z[w.nx..].iter_mut().zip(&z[w.nx..]) {
                     *v += u_shift * zi;
                 }
-                for v in &r_z[first..] {
-                    stat = stat.max(la::abs(*v));
-                }
+                stat = la::max_abs(stat, &r_z[first..]);
                 let (r_su, r_sl) = (&mut res.r_su[..ng], &mut res.r_sl[..ng]);
                 for j in 0..ng {
                     if su_on[j] {
@@ -1243,8 +1254,8 @@ impl<'a> QpSolverIn<'a> {
                         rb[i] = bvec[i] - xn[i];
                     }
                     la::gemv_n_sized(sized::<NX, NU, NG>(nz, ng) && nx == NX, nx, nz, 1.0, qp.ab, z, 1.0, rb);
+                    eq = la::max_abs(eq, rb);
                     for i in 0..nx {
-                        eq = eq.max(la::abs(rb[i]));
                         // h^T y: the constant b_k (+ A_0 x_0 at stage 0).
                         hty += pi[i] * bvec[i];
                     }
@@ -1533,11 +1544,12 @@ impl<'a> QpSolverIn<'a> {
                         q_row[i] = dlam_u[i] - dlam_l[i];
                     }
                 }
-                // e_z = r_z + H dz + [A B]^T dpi_k - [dpi_{k-1}; 0] + rows^T dlam.
-                // Accumulated in place in `r_z` (which the defect replaces anyway): no copies.
-                la::gemv_n_sized(sized::<NX, NU, NG>(nz, ng), nz, nz, 1.0, hess(&w.qp, w.hreg, w.use_hreg), w.step.z, 1.0, w.res.r_z);
+                // e_z = r_z + H dz + [A B]^T dpi_k - [dpi_{k-1}; 0] + rows^T dlam, accumulated
+                // in `defect.r_z` starting from the residual `r_z`.
+                w.defect.r_z[..nz].copy_from_slice(&w.res.r_z[..nz]);
+                la::gemv_n_sized(sized::<NX, NU, NG>(nz, ng), nz, nz, 1.0, hess(&w.qp, w.hreg, w.use_hreg), w.step.z, 1.0, w.defect.r_z);
                 {
-                    let (r_z, dz, q_row, u_shift) = (&mut w.res.r_z[..nz], &w.step.z[..nz], &w.cond.q_row[..nz], w.lq.u_shift);
+                    let (r_z, dz, q_row, u_shift) = (&mut w.defect.r_z[..nz], &w.step.z[..nz], &w.cond.q_row[..nz], w.lq.u_shift);
                     for (r, d) in r_z[w.nx..].iter_mut().zip(&dz[w.nx..]) {
                         *r += u_shift * d;
                     }
@@ -1545,63 +1557,69 @@ impl<'a> QpSolverIn<'a> {
                         *r += q;
                     }
                 }
-                w.rows.mul_t_add_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, &w.cond.q_row[nz..], w.res.r_z);
+                w.rows.mul_t_add_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, &w.cond.q_row[nz..], w.defect.r_z);
                 if k < n {
-                    la::gemv_t_sized(sized::<NX, NU, NG>(nz, ng) && nx == NX, nx, nz, 1.0, &w.qp.ab, &w.step.pi, 1.0, &mut w.res.r_z);
+                    la::gemv_t_sized(sized::<NX, NU, NG>(nz, ng) && nx == NX, nx, nz, 1.0, &w.qp.ab, &w.step.pi, 1.0, &mut w.defect.r_z);
                 }
                 if k > 0 {
                     for i in 0..nx {
-                        w.res.r_z[i] -= prev[k - 1].step.pi[i];
+                        w.defect.r_z[i] -= prev[k - 1].step.pi[i];
                     }
                 }
                 {
-                    let (r_su, r_sl, su_on, sl_on, l2) = (&mut w.res.r_su[..ng], &mut w.res.r_sl[..ng], &w.side.su_on[..ng], &w.side.sl_on[..ng], &w.side.l2[..ng]);
+                    let (e_su, e_sl, r_su, r_sl) = (&mut w.defect.r_su[..ng], &mut w.defect.r_sl[..ng], &w.res.r_su[..ng], &w.res.r_sl[..ng]);
+                    let (su_on, sl_on, l2) = (&w.side.su_on[..ng], &w.side.sl_on[..ng], &w.side.l2[..ng]);
                     let (ds_u, ds_l, dlam_u, dlam_l) = (&w.step.s_u[..ng], &w.step.s_l[..ng], &w.step.lam_u[nz..m], &w.step.lam_l[nz..m]);
                     let (dlam_su, dlam_sl) = (&w.step.lam_su[..ng], &w.step.lam_sl[..ng]);
                     for j in 0..ng {
-                        r_su[j] = if su_on[j] { r_su[j] + l2[j] * ds_u[j] - dlam_u[j] - dlam_su[j] } else { 0.0 };
-                        r_sl[j] = if sl_on[j] { r_sl[j] + l2[j] * ds_l[j] - dlam_l[j] - dlam_sl[j] } else { 0.0 };
+                        e_su[j] = if su_on[j] { r_su[j] + l2[j] * ds_u[j] - dlam_u[j] - dlam_su[j] } else { 0.0 };
+                        e_sl[j] = if sl_on[j] { r_sl[j] + l2[j] * ds_l[j] - dlam_l[j] - dlam_sl[j] } else { 0.0 };
                     }
                 }
                 let first = if k == 0 { nx } else { 0 };
-                for i in first..nz {
-                    defect = defect.max(la::abs(w.res.r_z[i]));
-                }
-                for j in 0..ng {
-                    defect = defect.max(la::abs(w.res.r_su[j])).max(la::abs(w.res.r_sl[j]));
-                }
-                // The other rows of the Newton system hold exactly by construction.
-                w.res.r_tl.iter_mut().for_each(|v| *v = 0.0);
-                w.res.r_tu.iter_mut().for_each(|v| *v = 0.0);
-                w.res.c_l.iter_mut().for_each(|v| *v = 0.0);
-                w.res.c_u.iter_mut().for_each(|v| *v = 0.0);
-                w.res.c_sl.iter_mut().for_each(|v| *v = 0.0);
-                w.res.c_su.iter_mut().for_each(|v| *v = 0.0);
-                w.lq.rb.iter_mut().for_each(|v| *v = 0.0);
+                defect = la::max_abs(defect, &w.defect.r_z[first..nz]);
+                defect = la::max_abs(la::max_abs(defect, &w.defect.r_su[..ng]), &w.defect.r_sl[..ng]);
             });
         }
         if !(defect > thresh) {
             return false;
         }
         for w in self.st.iter_mut() {
+            // The other rows of the Newton system hold exactly by construction.
+            w.defect.r_tl.iter_mut().for_each(|v| *v = 0.0);
+            w.defect.r_tu.iter_mut().for_each(|v| *v = 0.0);
+            w.defect.c_l.iter_mut().for_each(|v| *v = 0.0);
+            w.defect.c_u.iter_mut().for_each(|v| *v = 0.0);
+            w.defect.c_sl.iter_mut().for_each(|v| *v = 0.0);
+            w.defect.c_su.iter_mut().for_each(|v| *v = 0.0);
+            w.rb_bk.copy_from_slice(w.lq.rb);
+            w.lq.rb.iter_mut().for_each(|v| *v = 0.0);
+            // The solve reads its right-hand side from `res`: lend it the defect.
+            core::mem::swap(&mut w.res, &mut w.defect);
             w.bk.copy_from(&w.step);
         }
         self.newton_step::<NX, NU, NG>(None);
         for w in self.st.iter_mut() {
             w.step.add(&w.bk);
+            core::mem::swap(&mut w.res, &mut w.defect);
+            w.lq.rb.copy_from_slice(w.rb_bk);
         }
         true
     }
 
     /// Up to `MAX_REFINE` refinement passes, until the defect is far below `tol_stat`.
-    fn refine_all<const NX: usize, const NU: usize, const NG: usize>(&mut self, res_stat: f64, passes: usize) {
+    ///
+    /// `fresh`: the residuals were formed with the current Hessian (no shift since); the
+    /// first pass uses them either way, later passes recompute stale ones once.
+    fn refine_all<const NX: usize, const NU: usize, const NG: usize>(&mut self, res_stat: f64, passes: usize, mut fresh: bool) {
         // Only digits that matter: the defect must be small against the tolerance and against
         // the stationarity residual the step is meant to remove.
         let thresh = REFINE_FRACTION * self.settings.tol_stat.max(res_stat);
+        // `refine` leaves the residuals in place: each pass starts from them.
         for pass in 0..passes {
-            if pass > 0 {
-                // `refine` replaced the residuals by the defect; restore them.
+            if pass > 0 && !fresh {
                 self.residuals::<NX, NU, NG>();
+                fresh = true;
             }
             if !self.refine::<NX, NU, NG>(thresh) {
                 break;
@@ -1683,33 +1701,42 @@ impl<'a> QpSolverIn<'a> {
         c / self.ncomp as f64
     }
 
-    fn update(&mut self, alpha: f64) {
-        let axpy = |y: &mut [f64], x: &[f64]| {
+    fn update<const NX: usize, const NU: usize, const NG: usize>(&mut self, alpha: f64) {
+        #[inline(always)]
+        fn axpy(alpha: f64, y: &mut [f64], x: &[f64]) {
+            let x = &x[..y.len()];
             for (a, b) in y.iter_mut().zip(x) {
                 *a += alpha * b;
             }
-        };
+        }
         for (k, w) in self.st.iter_mut().enumerate() {
-            let nx = w.nx;
-            // x_0 stays exactly at x0.
-            let first = if k == 0 { nx } else { 0 };
-            axpy(&mut w.it.z[first..], &w.step.z[first..]);
-            axpy(&mut w.it.pi, &w.step.pi);
-            axpy(&mut w.it.lam_u, &w.step.lam_u);
-            axpy(&mut w.it.lam_l, &w.step.lam_l);
-            axpy(&mut w.it.s_u, &w.step.s_u);
-            axpy(&mut w.it.s_l, &w.step.s_l);
-            axpy(&mut w.it.lam_su, &w.step.lam_su);
-            axpy(&mut w.it.lam_sl, &w.step.lam_sl);
-            // The slacks of the sides, in the same pass: masked sides keep t = 1 so their
-            // divisions stay harmless.
-            let m = w.m;
-            let (mu, ml, t_u, t_l) = (&w.side.mu[..m], &w.side.ml[..m], &mut w.it.t_u[..m], &mut w.it.t_l[..m]);
-            let (dt_u, dt_l) = (&w.step.t_u[..m], &w.step.t_l[..m]);
-            for i in 0..m {
-                t_u[i] = if mu[i] == 0.0 { 1.0 } else { t_u[i] + alpha * dt_u[i] };
-                t_l[i] = if ml[i] == 0.0 { 1.0 } else { t_l[i] + alpha * dt_l[i] };
-            }
+            with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
+                let nx = w.nx;
+                let m = nz + ng;
+                let nxd = w.it.pi.len();
+                let (it, st) = (&mut w.it, &w.step);
+                // x_0 stays exactly at x0.
+                if k == 0 {
+                    axpy(alpha, &mut it.z[nx..nz], &st.z[nx..nz]);
+                } else {
+                    axpy(alpha, &mut it.z[..nz], &st.z[..nz]);
+                }
+                axpy(alpha, &mut it.pi[..nxd], &st.pi[..nxd]);
+                axpy(alpha, &mut it.lam_u[..m], &st.lam_u[..m]);
+                axpy(alpha, &mut it.lam_l[..m], &st.lam_l[..m]);
+                axpy(alpha, &mut it.s_u[..ng], &st.s_u[..ng]);
+                axpy(alpha, &mut it.s_l[..ng], &st.s_l[..ng]);
+                axpy(alpha, &mut it.lam_su[..ng], &st.lam_su[..ng]);
+                axpy(alpha, &mut it.lam_sl[..ng], &st.lam_sl[..ng]);
+                // The slacks of the sides, in the same pass: masked sides keep t = 1 so their
+                // divisions stay harmless.
+                let (mu, ml, t_u, t_l) = (&w.side.mu[..m], &w.side.ml[..m], &mut it.t_u[..m], &mut it.t_l[..m]);
+                let (dt_u, dt_l) = (&st.t_u[..m], &st.t_l[..m]);
+                for i in 0..m {
+                    t_u[i] = if mu[i] == 0.0 { 1.0 } else { t_u[i] + alpha * dt_u[i] };
+                    t_l[i] = if ml[i] == 0.0 { 1.0 } else { t_l[i] + alpha * dt_l[i] };
+                }
+            });
         }
     }
 
