@@ -30,17 +30,25 @@ pub(crate) fn max_abs(init: f64, v: &[f64]) -> f64 {
 
 #[inline(always)]
 fn max_by(init: f64, v: &[f64], f: impl Fn(f64) -> f64) -> f64 {
+    max_map(init, v.len(), |i| f(v[i]))
+}
+
+/// `max(init, f(0), ..., f(n - 1))`, as [`max_of`] (`f` is inlined into four lanes).
+#[inline(always)]
+pub(crate) fn max_map(init: f64, n: usize, f: impl Fn(usize) -> f64) -> f64 {
     let pick = |m: f64, x: f64| if x > m { x } else { m };
     let mut acc = [init; 4];
-    let mut chunks = v.chunks_exact(4);
-    for c in &mut chunks {
-        for l in 0..4 {
-            acc[l] = pick(acc[l], f(c[l]));
+    let mut i = 0;
+    while i + 4 <= n {
+        for (l, a) in acc.iter_mut().enumerate() {
+            *a = pick(*a, f(i + l));
         }
+        i += 4;
     }
     let mut m = pick(pick(acc[0], acc[1]), pick(acc[2], acc[3]));
-    for &x in chunks.remainder() {
-        m = pick(m, f(x));
+    while i < n {
+        m = pick(m, f(i));
+        i += 1;
     }
     m
 }
