@@ -86,6 +86,26 @@ pub fn gemv_n(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y
 #[inline(always)]
 pub(crate) fn gemv_n_k(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
     debug_assert!(a.len() >= m * n && x.len() >= n && y.len() >= m);
+    if m <= GEMV_LOCAL_MAX {
+        // `y` on a local copy, which lives in registers: the compiler cannot prove `y` apart
+        // from `a` and `x` (views of one block), so on `y` itself every column pass stores
+        // and reloads it. Each entry receives the same operations in the same order.
+        let mut v = [0.0f64; GEMV_LOCAL_MAX];
+        let v = &mut v[..m];
+        v.copy_from_slice(&y[..m]);
+        gemv_n_body(m, n, alpha, a, x, beta, v);
+        y[..m].copy_from_slice(v);
+    } else {
+        gemv_n_body(m, n, alpha, a, x, beta, y);
+    }
+}
+
+/// Longest `y` [`gemv_n_k`] works on as a local copy (a stage's rows).
+const GEMV_LOCAL_MAX: usize = 16;
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gemv_n_body(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
     let y = &mut y[..m];
     if beta == 0.0 {
         y.iter_mut().for_each(|v| *v = 0.0);
