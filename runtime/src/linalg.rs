@@ -765,6 +765,23 @@ pub(crate) fn gemm_nn_k(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn gemv_n2(m: usize, n: usize, alpha: f64, a: &[f64], x0: &[f64], x1: &[f64], beta: f64, y0: &mut [f64], y1: &mut [f64]) {
+    if m <= GEMV_LOCAL_MAX {
+        // On local copies, as in `gemv_n_k`.
+        let (mut v0, mut v1) = ([0.0f64; GEMV_LOCAL_MAX], [0.0f64; GEMV_LOCAL_MAX]);
+        let (v0, v1) = (&mut v0[..m], &mut v1[..m]);
+        v0.copy_from_slice(&y0[..m]);
+        v1.copy_from_slice(&y1[..m]);
+        gemv_n2_body(m, n, alpha, a, x0, x1, beta, v0, v1);
+        y0[..m].copy_from_slice(v0);
+        y1[..m].copy_from_slice(v1);
+    } else {
+        gemv_n2_body(m, n, alpha, a, x0, x1, beta, y0, y1);
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gemv_n2_body(m: usize, n: usize, alpha: f64, a: &[f64], x0: &[f64], x1: &[f64], beta: f64, y0: &mut [f64], y1: &mut [f64]) {
     let (y0, y1) = (&mut y0[..m], &mut y1[..m]);
     for y in [&mut *y0, &mut *y1] {
         if beta == 0.0 {
@@ -1099,6 +1116,20 @@ pub fn trsv_ln(n: usize, l: &[f64], x: &mut [f64]) {
 #[inline(always)]
 pub(crate) fn trsv_ln_k(n: usize, l: &[f64], x: &mut [f64]) {
     debug_assert!(l.len() >= n * n && x.len() >= n);
+    if n <= GEMV_LOCAL_MAX {
+        // On a local copy, as in `gemv_n_k`.
+        let mut v = [0.0f64; GEMV_LOCAL_MAX];
+        let v = &mut v[..n];
+        v.copy_from_slice(&x[..n]);
+        trsv_ln_body(n, l, v);
+        x[..n].copy_from_slice(v);
+    } else {
+        trsv_ln_body(n, l, x);
+    }
+}
+
+#[inline(always)]
+fn trsv_ln_body(n: usize, l: &[f64], x: &mut [f64]) {
     let x = &mut x[..n];
     for (j, col) in l[..n * n].chunks_exact(n).enumerate() {
         let (head, tail) = x.split_at_mut(j + 1);
@@ -1132,6 +1163,20 @@ pub fn trsv_lt(n: usize, l: &[f64], x: &mut [f64]) {
 #[inline(always)]
 pub(crate) fn trsv_lt_k(n: usize, l: &[f64], x: &mut [f64]) {
     debug_assert!(l.len() >= n * n && x.len() >= n);
+    if n <= GEMV_LOCAL_MAX {
+        // On a local copy, as in `gemv_n_k`.
+        let mut v = [0.0f64; GEMV_LOCAL_MAX];
+        let v = &mut v[..n];
+        v.copy_from_slice(&x[..n]);
+        trsv_lt_body(n, l, v);
+        x[..n].copy_from_slice(v);
+    } else {
+        trsv_lt_body(n, l, x);
+    }
+}
+
+#[inline(always)]
+fn trsv_lt_body(n: usize, l: &[f64], x: &mut [f64]) {
     let x = &mut x[..n];
     for (j, col) in l[..n * n].chunks_exact(n).enumerate().rev() {
         let (head, tail) = x.split_at_mut(j + 1);
