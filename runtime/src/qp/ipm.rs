@@ -1305,42 +1305,12 @@ impl<'a> QpSolverIn<'a> {
                 let (mu, ml) = (&side.mu[..m], &side.ml[..m]);
                 let (inv_tu, inv_tl) = (&mut cond.inv_tu[..m], &mut cond.inv_tl[..m]);
                 let (w_u, w_l, w_row) = (&mut cond.w_u[..m], &mut cond.w_l[..m], &mut cond.w_row[..m]);
-                for i in 0..m {
-                    inv_tu[i] = mu[i] / t_u[i];
-                    inv_tl[i] = ml[i] / t_l[i];
-                    w_u[i] = lam_u[i] * inv_tu[i];
-                    w_l[i] = lam_l[i] * inv_tl[i];
-                    w_row[i] = w_u[i] + w_l[i];
-                }
+                side_weights([mu, ml, t_u, t_l, lam_u, lam_l], [inv_tu, inv_tl, w_u, w_l, w_row]);
                 let (su_on, sl_on, l2) = (&side.su_on[..ng], &side.sl_on[..ng], &side.l2[..ng]);
                 let (s_u, s_l, lam_su, lam_sl) = (&it.s_u[..ng], &it.s_l[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
                 let (inv_su, inv_sl) = (&mut cond.inv_su[..ng], &mut cond.inv_sl[..ng]);
                 let (big_q_u, big_q_l) = (&mut cond.big_q_u[..ng], &mut cond.big_q_l[..ng]);
-                for j in 0..ng {
-                    inv_su[j] = if su_on[j] { 1.0 / s_u[j] } else { 0.0 };
-                    inv_sl[j] = if sl_on[j] { 1.0 / s_l[j] } else { 0.0 };
-                }
-                for j in 0..ng {
-                    let i = nz + j;
-                    let mut wr = 0.0;
-                    if su_on[j] {
-                        let ws = lam_su[j] * inv_su[j];
-                        let q = l2[j] + w_u[i] + ws;
-                        big_q_u[j] = q;
-                        wr += w_u[i] * (l2[j] + ws) / q;
-                    } else {
-                        wr += w_u[i];
-                    }
-                    if sl_on[j] {
-                        let ws = lam_sl[j] * inv_sl[j];
-                        let q = l2[j] + w_l[i] + ws;
-                        big_q_l[j] = q;
-                        wr += w_l[i] * (l2[j] + ws) / q;
-                    } else {
-                        wr += w_l[i];
-                    }
-                    w_row[i] = wr;
-                }
+                soft_weights([su_on, sl_on], [s_u, s_l, lam_su, lam_sl, l2, &w_u[nz..m], &w_l[nz..m]], [inv_su, inv_sl, big_q_u, big_q_l, &mut w_row[nz..m]]);
                 w.lq.hc.copy_from_slice(hess(&w.qp, w.hreg, w.use_hreg));
                 // The diagonal (entries `i (nz + 1)`): the barrier weights, then the shift of the
                 // input block (iterators instead of indexing: no bounds checks, same additions).
@@ -1369,19 +1339,7 @@ impl<'a> QpSolverIn<'a> {
         let (mu, ml, c_u, c_l) = (&side.mu[..m], &side.ml[..m], &mut res.c_u[..m], &mut res.c_l[..m]);
         let (r_tu, r_tl, inv_tu, inv_tl) = (&res.r_tu[..m], &res.r_tl[..m], &cond.inv_tu[..m], &cond.inv_tl[..m]);
         let q_row = &mut cond.q_row[..m];
-        for i in 0..m {
-            let (mut cu, mut cl) = (t_u[i] * lam_u[i] - target, t_l[i] * lam_l[i] - target);
-            if CORR {
-                cu += dt_u[i] * dlam_u[i];
-                cl += dt_l[i] * dlam_l[i];
-            }
-            let (cu, cl) = (mu[i] * cu, ml[i] * cl);
-            c_u[i] = cu;
-            c_l[i] = cl;
-            let qu = (lam_u[i] * r_tu[i] - cu) * inv_tu[i];
-            let ql = (lam_l[i] * r_tl[i] - cl) * inv_tl[i];
-            q_row[i] = qu - ql;
-        }
+        comp_rhs_rows::<CORR>(target, [t_u, t_l, lam_u, lam_l, dt_u, dt_l, dlam_u, dlam_l, mu, ml, r_tu, r_tl, inv_tu, inv_tl], [c_u, c_l, q_row]);
         let (s_u, s_l, lam_su, lam_sl) = (&it.s_u[..ng], &it.s_l[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
         let (ds_u, ds_l, dlam_su, dlam_sl) = (&st.s_u[..ng], &st.s_l[..ng], &st.lam_su[..ng], &st.lam_sl[..ng]);
         let (su_on, sl_on, c_su, c_sl) = (&side.su_on[..ng], &side.sl_on[..ng], &mut res.c_su[..ng], &mut res.c_sl[..ng]);
@@ -1730,12 +1688,7 @@ impl<'a> QpSolverIn<'a> {
                 axpy(alpha, &mut it.lam_sl[..ng], &st.lam_sl[..ng]);
                 // The slacks of the sides, in the same pass: masked sides keep t = 1 so their
                 // divisions stay harmless.
-                let (mu, ml, t_u, t_l) = (&w.side.mu[..m], &w.side.ml[..m], &mut it.t_u[..m], &mut it.t_l[..m]);
-                let (dt_u, dt_l) = (&st.t_u[..m], &st.t_l[..m]);
-                for i in 0..m {
-                    t_u[i] = if mu[i] == 0.0 { 1.0 } else { t_u[i] + alpha * dt_u[i] };
-                    t_l[i] = if ml[i] == 0.0 { 1.0 } else { t_l[i] + alpha * dt_l[i] };
-                }
+                side_update(alpha, &w.side.mu[..m], &w.side.ml[..m], &st.t_u[..m], &st.t_l[..m], &mut it.t_u[..m], &mut it.t_l[..m]);
             });
         }
     }
@@ -1888,6 +1841,147 @@ fn side_residuals_k<const SOFT: bool>(
 /// Slack and multiplier steps of a run of `n = v.len()` sides from the row values `v` of the
 /// step: `dt_u = mu (-r_tu - v + ds_u)`, `dt_l = ml (-r_tl + v + ds_l)`,
 /// `dlam = (-c - lam dt) inv_t` (`ds = +0` without `SOFT`). `input` is
+/// The soft rows' part of [`weights`](QpSolverIn::weights): `1 / s`, the `Q` of each soft side
+/// in use and the rows' condensed weights. `on` is `[su_on, sl_on]`, `input`
+/// `[s_u, s_l, lam_su, lam_sl, l2, w_u, w_l]` (the weights of the general rows), `out`
+/// `[inv_su, inv_sl, big_q_u, big_q_l, w_row]`. Without branches (a side not in use takes the
+/// other value of each select; its `Q` is never read) and with distinct slice parameters as
+/// in [`side_steps`]; the values are those of the flagged loop.
+#[inline(always)]
+fn soft_weights(on: [&[bool]; 2], input: [&[f64]; 7], out: [&mut [f64]; 5]) {
+    let [su_on, sl_on] = on;
+    let [s_u, s_l, lam_su, lam_sl, l2, w_u, w_l] = input;
+    let [inv_su, inv_sl, big_q_u, big_q_l, w_row] = out;
+    soft_weights_k(su_on, sl_on, s_u, s_l, lam_su, lam_sl, l2, w_u, w_l, inv_su, inv_sl, big_q_u, big_q_l, w_row);
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn soft_weights_k(
+    su_on: &[bool],
+    sl_on: &[bool],
+    s_u: &[f64],
+    s_l: &[f64],
+    lam_su: &[f64],
+    lam_sl: &[f64],
+    l2: &[f64],
+    w_u: &[f64],
+    w_l: &[f64],
+    inv_su: &mut [f64],
+    inv_sl: &mut [f64],
+    big_q_u: &mut [f64],
+    big_q_l: &mut [f64],
+    w_row: &mut [f64],
+) {
+    let ng = w_row.len();
+    let (su_on, sl_on, s_u, s_l, lam_su, lam_sl, l2) = (&su_on[..ng], &sl_on[..ng], &s_u[..ng], &s_l[..ng], &lam_su[..ng], &lam_sl[..ng], &l2[..ng]);
+    let (w_u, w_l, inv_su, inv_sl, big_q_u, big_q_l) = (&w_u[..ng], &w_l[..ng], &mut inv_su[..ng], &mut inv_sl[..ng], &mut big_q_u[..ng], &mut big_q_l[..ng]);
+    for j in 0..ng {
+        let iu = if su_on[j] { 1.0 / s_u[j] } else { 0.0 };
+        let il = if sl_on[j] { 1.0 / s_l[j] } else { 0.0 };
+        inv_su[j] = iu;
+        inv_sl[j] = il;
+        let (wsu, wsl) = (lam_su[j] * iu, lam_sl[j] * il);
+        let (qu, ql) = (l2[j] + w_u[j] + wsu, l2[j] + w_l[j] + wsl);
+        big_q_u[j] = qu;
+        big_q_l[j] = ql;
+        let mut wr = 0.0;
+        wr += if su_on[j] { w_u[j] * (l2[j] + wsu) / qu } else { w_u[j] };
+        wr += if sl_on[j] { w_l[j] * (l2[j] + wsl) / ql } else { w_l[j] };
+        w_row[j] = wr;
+    }
+}
+
+/// `t += alpha dt` on the sides in use, `t = 1` on the others ([`update`](QpSolverIn::update));
+/// distinct slice parameters as in [`side_steps`].
+#[inline(always)]
+fn side_update(alpha: f64, mu: &[f64], ml: &[f64], dt_u: &[f64], dt_l: &[f64], t_u: &mut [f64], t_l: &mut [f64]) {
+    let m = t_u.len();
+    let (mu, ml, dt_u, dt_l, t_l) = (&mu[..m], &ml[..m], &dt_u[..m], &dt_l[..m], &mut t_l[..m]);
+    for i in 0..m {
+        t_u[i] = if mu[i] == 0.0 { 1.0 } else { t_u[i] + alpha * dt_u[i] };
+        t_l[i] = if ml[i] == 0.0 { 1.0 } else { t_l[i] + alpha * dt_l[i] };
+    }
+}
+
+/// The barrier weights of the `m` sides ([`weights`](QpSolverIn::weights)): `input` is
+/// `[mu, ml, t_u, t_l, lam_u, lam_l]`, `out` is `[inv_tu, inv_tl, w_u, w_l, w_row]`; distinct
+/// slice parameters as in [`side_steps`], each entry's operations those of the indexed loop.
+#[inline(always)]
+fn side_weights(input: [&[f64]; 6], out: [&mut [f64]; 5]) {
+    let [mu, ml, t_u, t_l, lam_u, lam_l] = input;
+    let [inv_tu, inv_tl, w_u, w_l, w_row] = out;
+    side_weights_k(mu, ml, t_u, t_l, lam_u, lam_l, inv_tu, inv_tl, w_u, w_l, w_row);
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn side_weights_k(mu: &[f64], ml: &[f64], t_u: &[f64], t_l: &[f64], lam_u: &[f64], lam_l: &[f64], inv_tu: &mut [f64], inv_tl: &mut [f64], w_u: &mut [f64], w_l: &mut [f64], w_row: &mut [f64]) {
+    let m = w_row.len();
+    let (mu, ml, t_u, t_l, lam_u, lam_l) = (&mu[..m], &ml[..m], &t_u[..m], &t_l[..m], &lam_u[..m], &lam_l[..m]);
+    let (inv_tu, inv_tl, w_u, w_l) = (&mut inv_tu[..m], &mut inv_tl[..m], &mut w_u[..m], &mut w_l[..m]);
+    for i in 0..m {
+        inv_tu[i] = mu[i] / t_u[i];
+        inv_tl[i] = ml[i] / t_l[i];
+        w_u[i] = lam_u[i] * inv_tu[i];
+        w_l[i] = lam_l[i] * inv_tl[i];
+        w_row[i] = w_u[i] + w_l[i];
+    }
+}
+
+/// The complementarity right-hand sides `c` and condensed rows `q` of
+/// [`comp_rhs_stage`](QpSolverIn::comp_rhs_stage) for the `m` sides. `input` is
+/// `[t_u, t_l, lam_u, lam_l, dt_u, dt_l, dlam_u, dlam_l, mu, ml, r_tu, r_tl, inv_tu, inv_tl]`,
+/// `out` is `[c_u, c_l, q_row]`: distinct slice parameters, as in [`side_steps`]; each entry's
+/// operations are those of the loop in the stage's fields.
+#[inline(always)]
+fn comp_rhs_rows<const CORR: bool>(target: f64, input: [&[f64]; 14], out: [&mut [f64]; 3]) {
+    let [t_u, t_l, lam_u, lam_l, dt_u, dt_l, dlam_u, dlam_l, mu, ml, r_tu, r_tl, inv_tu, inv_tl] = input;
+    let [c_u, c_l, q_row] = out;
+    comp_rhs_rows_k::<CORR>(target, t_u, t_l, lam_u, lam_l, dt_u, dt_l, dlam_u, dlam_l, mu, ml, r_tu, r_tl, inv_tu, inv_tl, c_u, c_l, q_row);
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn comp_rhs_rows_k<const CORR: bool>(
+    target: f64,
+    t_u: &[f64],
+    t_l: &[f64],
+    lam_u: &[f64],
+    lam_l: &[f64],
+    dt_u: &[f64],
+    dt_l: &[f64],
+    dlam_u: &[f64],
+    dlam_l: &[f64],
+    mu: &[f64],
+    ml: &[f64],
+    r_tu: &[f64],
+    r_tl: &[f64],
+    inv_tu: &[f64],
+    inv_tl: &[f64],
+    c_u: &mut [f64],
+    c_l: &mut [f64],
+    q_row: &mut [f64],
+) {
+    let m = q_row.len();
+    let (t_u, t_l, lam_u, lam_l, mu, ml) = (&t_u[..m], &t_l[..m], &lam_u[..m], &lam_l[..m], &mu[..m], &ml[..m]);
+    let (r_tu, r_tl, inv_tu, inv_tl, c_u, c_l) = (&r_tu[..m], &r_tl[..m], &inv_tu[..m], &inv_tl[..m], &mut c_u[..m], &mut c_l[..m]);
+    let (dt_u, dt_l, dlam_u, dlam_l) = if CORR { (&dt_u[..m], &dt_l[..m], &dlam_u[..m], &dlam_l[..m]) } else { (&[][..], &[][..], &[][..], &[][..]) };
+    for i in 0..m {
+        let (mut cu, mut cl) = (t_u[i] * lam_u[i] - target, t_l[i] * lam_l[i] - target);
+        if CORR {
+            cu += dt_u[i] * dlam_u[i];
+            cl += dt_l[i] * dlam_l[i];
+        }
+        let (cu, cl) = (mu[i] * cu, ml[i] * cl);
+        c_u[i] = cu;
+        c_l[i] = cl;
+        let qu = (lam_u[i] * r_tu[i] - cu) * inv_tu[i];
+        let ql = (lam_l[i] * r_tl[i] - cl) * inv_tl[i];
+        q_row[i] = qu - ql;
+    }
+}
+
 /// `[mu, ml, r_tu, r_tl, c_u, c_l, lam_u, lam_l, inv_tu, inv_tl]`, `out` is
 /// `[dt_u, dt_l, dlam_u, dlam_l]`. A function of its own so that every slice is a distinct
 /// parameter: the compiler then knows the outputs overlap no input and vectorises the loop
