@@ -795,11 +795,10 @@ impl<'a> QpSolverIn<'a> {
                 break;
             }
             it += 1;
-            self.weights::<NX, NU, NG>();
             let reduced = (self.settings.regularization == Regularization::Reduced).then_some(self.settings.reg_eps);
             // `shifted`: the factorisation added a shift to some input block, which is part of
             // the Hessian from now on, so the residuals above no longer describe this QP.
-            let shifted = match riccati::factor::<_, NX, NU>(&mut self.st, reduced) {
+            let shifted = match riccati::factor::<_, NX, NU>(&mut self.st, reduced, #[inline(always)] |w| Self::weights_stage::<NX, NU, NG>(w)) {
                 Ok(shifted) => shifted,
                 Err(_) => {
                     if polishing {
@@ -1294,8 +1293,11 @@ impl<'a> QpSolverIn<'a> {
     }
 
     /// Barrier weights of every side, condensed Hessian `Hc = H + sum W a a^T`.
-    fn weights<const NX: usize, const NU: usize, const NG: usize>(&mut self) {
-        for w in self.st.iter_mut() {
+    ///
+    /// Run per stage inside the factorisation's sweep (`riccati::factor`).
+    #[inline(always)]
+    fn weights_stage<const NX: usize, const NU: usize, const NG: usize>(w: &mut StageWork<'_>) {
+        {
             with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
                 let m = nz + ng;
                 // Slices bound to locals of their exact lengths (no reloads, no bounds checks);
@@ -1359,8 +1361,19 @@ impl<'a> QpSolverIn<'a> {
     /// `rhs = Some((target, corrector))` first forms the complementarity right-hand sides
     /// (`t lam - target`, plus `dt dlam` of the predictor step when `corrector`) in the same
     /// pass; `None` (refinement) uses those in `res`.
+    ///
+    /// Both stage passes run inside the recursion's sweeps (`riccati::solve`): a stage's
+    /// right-hand side just before the backward pass reaches it, its recovery just after the
+    /// forward pass has its `dz`, so each stage is visited twice per solve instead of four times.
     fn newton_step<const NX: usize, const NU: usize, const NG: usize>(&mut self, rhs: Option<(f64, bool)>) {
-        for w in self.st.iter_mut() {
+        riccati::solve::<_, NX, NU>(&mut self.st, #[inline(always)] |w| Self::newton_rhs_stage::<NX, NU, NG>(w, rhs), #[inline(always)] |w| Self::newton_recover_stage::<NX, NU, NG>(w));
+    }
+
+    /// The right-hand side of one stage of [`newton_step`](Self::newton_step): complementarity
+    /// terms and the condensed gradient `gc`.
+    #[inline(always)]
+    fn newton_rhs_stage<const NX: usize, const NU: usize, const NG: usize>(w: &mut StageWork<'_>, rhs: Option<(f64, bool)>) {
+        {
             with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
                 let m = nz + ng;
                 match rhs {
@@ -1419,8 +1432,13 @@ impl<'a> QpSolverIn<'a> {
                 w.rows.mul_t_add_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, &cond.q_row[nz..], gc);
             });
         }
-        riccati::solve::<_, NX, NU>(&mut self.st);
-        for w in self.st.iter_mut() {
+    }
+
+    /// The recovery of one stage's eliminated step components (`dt`, `dlam`, `ds`, `dlam_s`)
+    /// from its `dz`, in [`newton_step`](Self::newton_step).
+    #[inline(always)]
+    fn newton_recover_stage<const NX: usize, const NU: usize, const NG: usize>(w: &mut StageWork<'_>) {
+        {
             with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
                 let m = nz + ng;
                 let (it, res, cond, side, step) = (&w.it, &w.res, &mut w.cond, &w.side, &mut w.step);

@@ -108,9 +108,15 @@ const SHIFT_GROWTH: f64 = 4.0;
 /// `NX`, `NU` (0: none): stages of exactly these sizes run a copy of the pass compiled for
 /// them (every loop bound a constant: unrolled, no bounds checks); the operations and their
 /// order are those of the general copy, so the results are bit for bit the same.
-pub(crate) fn factor<'a, S: LqAccess<'a>, const NX: usize, const NU: usize>(st: &mut [S], reduced: Option<f64>) -> Result<bool, usize> {
+///
+/// `prepare(stage)` runs on each stage just before the recursion reaches it (N first, then
+/// N-1 .. 0): a caller that forms the stage's `hc` there does so while the stage is in cache,
+/// in the same sweep. A stage the recursion does not reach (it stopped at a failed
+/// factorisation) is not prepared.
+pub(crate) fn factor<'a, S: LqAccess<'a>, const NX: usize, const NU: usize>(st: &mut [S], reduced: Option<f64>, mut prepare: impl FnMut(&mut S)) -> Result<bool, usize> {
     let n = st.len() - 1;
     let mut shifted = false;
+    prepare(&mut st[n]);
     {
         let (_, s, _, _) = st[n].parts();
         let nx = s.nx;
@@ -118,6 +124,7 @@ pub(crate) fn factor<'a, S: LqAccess<'a>, const NX: usize, const NU: usize>(st: 
         factor_p(s, reduced.is_some());
     }
     for k in (0..n).rev() {
+        prepare(&mut st[k]);
         let (cur, next) = st.split_at_mut(k + 1);
         let (ab, s, _, _) = cur[k].parts();
         let next = next[0].lq();
@@ -299,8 +306,14 @@ fn factor_p_k<const FIXED: bool>(s: &mut LqStage<'_>, nx: usize, indefinite_ok: 
 
 /// Vector pass and forward substitution: from `gc` and `rb` writes `dz` and `dpi`
 /// (`NX`, `NU`: sized copies as in [`factor`]).
-pub(crate) fn solve<'a, S: LqAccess<'a>, const NX: usize, const NU: usize>(st: &mut [S]) {
+///
+/// `prepare(stage)` runs on each stage just before the backward pass reaches it (N first,
+/// then N-1 .. 0) and `finish(stage)` just after the forward pass has its `dz` (0 .. N): a
+/// caller forms a stage's `gc` and recovers the stage's eliminated step components there, in
+/// the recursion's sweeps, while the stage is in cache.
+pub(crate) fn solve<'a, S: LqAccess<'a>, const NX: usize, const NU: usize>(st: &mut [S], mut prepare: impl FnMut(&mut S), mut finish: impl FnMut(&mut S)) {
     let n = st.len() - 1;
+    prepare(&mut st[n]);
     {
         let (_, s, _, _) = st[n].parts();
         let nx = s.nx;
@@ -308,6 +321,7 @@ pub(crate) fn solve<'a, S: LqAccess<'a>, const NX: usize, const NU: usize>(st: &
     }
     let sized = |s: &LqStage<'_>| NX > 0 && NU > 0 && s.nx == NX && s.nu == NU;
     for k in (0..n).rev() {
+        prepare(&mut st[k]);
         let (cur, next) = st.split_at_mut(k + 1);
         let (ab, s, _, _) = cur[k].parts();
         let nxt = next[0].lq();
@@ -331,7 +345,10 @@ pub(crate) fn solve<'a, S: LqAccess<'a>, const NX: usize, const NU: usize>(st: &
         } else {
             forward_stage::<false>(s.nx, s.nu, ab, s, nxt, dz, dz_next, dpi);
         }
+        // dz_k is complete: its x part came from stage k - 1, its u part from this one.
+        finish(&mut st[k]);
     }
+    finish(&mut st[n]);
 }
 
 /// Stage k of the backward vector pass (`FIXED`: `nx`, `nu` are a sized copy's constants).
