@@ -120,15 +120,24 @@ fn ctrl_c_in_the_middle_of_an_evaluation_leaves_the_old_results_and_a_marked_fol
     std::fs::write(out.join("runs/old__run__00.json"), "{}").unwrap();
     let before = tree(&out);
     // Three RA-MPCC runs of 140 s simulated on one thread: seconds of work even on a fast machine.
-    let mut child = Command::new(env!("CARGO_BIN_EXE_ra-mpcc"))
-        .args(["evaluate", "--force", "--no-multi", "--no-plots", "--runs", "3", "--threads", "1", "--methods", "ra-mpcc", "--suite"])
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_ra-mpcc"));
+    cmd.args(["evaluate", "--force", "--no-multi", "--no-plots", "--runs", "3", "--threads", "1", "--methods", "ra-mpcc", "--suite"])
         .arg(&dir)
         .arg("--out")
         .arg(&out)
         .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
+        .stderr(std::process::Stdio::null());
+    // A non-interactive shell that starts the tests in the background (`cmd &`, nohup) ignores
+    // SIGINT, and the evaluation would inherit that and finish despite the Ctrl-C below:
+    // restore the default action in the child, as a terminal's Ctrl-C meets it.
+    // SAFETY: `signal` is async-signal-safe, and nothing else runs between fork and exec.
+    unsafe {
+        std::os::unix::process::CommandExt::pre_exec(&mut cmd, || {
+            libc::signal(libc::SIGINT, libc::SIG_DFL);
+            Ok(())
+        });
+    }
+    let mut child = cmd.spawn().unwrap();
     let staging = tmp.path().join(format!(".results.incomplete-{}", child.id()));
     let t0 = std::time::Instant::now();
     while !staging.join("runs").exists() && t0.elapsed().as_secs() < 60 {
