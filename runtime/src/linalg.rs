@@ -60,24 +60,24 @@ pub fn gemv_n(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y
     // the same operations in the same order, without the loop and bounds overhead
     match m {
         #[cfg(feature = "fixed-size-kernels")]
-        4 => gemv_n_k(4, n, alpha, a, x, beta, y),
+        4 => gemv_n_any::<false>(4, n, alpha, a, x, beta, y),
         #[cfg(feature = "fixed-size-kernels")]
-        5 => gemv_n_k(5, n, alpha, a, x, beta, y),
+        5 => gemv_n_any::<false>(5, n, alpha, a, x, beta, y),
         #[cfg(feature = "fixed-size-kernels")]
-        6 => gemv_n_k(6, n, alpha, a, x, beta, y),
+        6 => gemv_n_any::<false>(6, n, alpha, a, x, beta, y),
         #[cfg(feature = "fixed-size-kernels")]
-        7 => gemv_n_k(7, n, alpha, a, x, beta, y),
+        7 => gemv_n_any::<false>(7, n, alpha, a, x, beta, y),
         #[cfg(feature = "fixed-size-kernels")]
-        8 => gemv_n_k(8, n, alpha, a, x, beta, y),
+        8 => gemv_n_any::<false>(8, n, alpha, a, x, beta, y),
         #[cfg(feature = "fixed-size-kernels")]
-        9 => gemv_n_k(9, n, alpha, a, x, beta, y),
+        9 => gemv_n_any::<false>(9, n, alpha, a, x, beta, y),
         #[cfg(feature = "fixed-size-kernels")]
-        10 => gemv_n_k(10, n, alpha, a, x, beta, y),
+        10 => gemv_n_any::<false>(10, n, alpha, a, x, beta, y),
         #[cfg(feature = "fixed-size-kernels")]
-        11 => gemv_n_k(11, n, alpha, a, x, beta, y),
+        11 => gemv_n_any::<false>(11, n, alpha, a, x, beta, y),
         #[cfg(feature = "fixed-size-kernels")]
-        12 => gemv_n_k(12, n, alpha, a, x, beta, y),
-        _ => gemv_n_k(m, n, alpha, a, x, beta, y),
+        12 => gemv_n_any::<false>(12, n, alpha, a, x, beta, y),
+        _ => gemv_n_any::<false>(m, n, alpha, a, x, beta, y),
     }
 }
 
@@ -85,8 +85,17 @@ pub fn gemv_n(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(crate) fn gemv_n_k(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
+    gemv_n_any::<true>(m, n, alpha, a, x, beta, y)
+}
+
+/// [`gemv_n_k`] with (`LOCAL`) or without the local copy of `y`: the sized iteration takes the
+/// copy, the general dispatchers (the general iteration, the exported firmware library) keep
+/// the compact code without it.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gemv_n_any<const LOCAL: bool>(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], beta: f64, y: &mut [f64]) {
     debug_assert!(a.len() >= m * n && x.len() >= n && y.len() >= m);
-    if m <= GEMV_LOCAL_MAX {
+    if LOCAL && m <= GEMV_LOCAL_MAX {
         // `y` on a local copy, which lives in registers: the compiler cannot prove `y` apart
         // from `a` and `x` (views of one block), so on `y` itself every column pass stores
         // and reloads it. Each entry receives the same operations in the same order.
@@ -580,15 +589,20 @@ pub fn gemv_t_from(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], base: &
 /// [`gemv_n_from`] (inlined into each call with a constant `m`).
 #[inline(always)]
 pub(crate) fn gemv_n_from_k(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], base: &[f64], y: &mut [f64]) {
+    gemv_n_from_any::<true>(m, n, alpha, a, x, base, y)
+}
+
+#[inline(always)]
+fn gemv_n_from_any<const LOCAL: bool>(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], base: &[f64], y: &mut [f64]) {
     y[..m].copy_from_slice(&base[..m]);
-    gemv_n_k(m, n, alpha, a, x, 1.0, y);
+    gemv_n_any::<LOCAL>(m, n, alpha, a, x, 1.0, y);
 }
 
 /// `y = base + alpha A x` (`A` is `m x n`): the operations of copying `base` into `y` and
 /// [`gemv_n`] with `beta = 1` (the copy has a compile-time length for the small `m`).
 #[inline]
 pub fn gemv_n_from(m: usize, n: usize, alpha: f64, a: &[f64], x: &[f64], base: &[f64], y: &mut [f64]) {
-    let k = gemv_n_from_k;
+    let k = gemv_n_from_any::<false>;
     match m {
         #[cfg(feature = "fixed-size-kernels")]
         4 => k(4, n, alpha, a, x, base, y),
@@ -728,16 +742,16 @@ pub fn gemm_nn(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], b
     // small row counts get a compile-time-constant copy (same operations, as in `gemv_n`)
     match m {
         #[cfg(feature = "fixed-size-kernels")]
-        4 => gemm_nn_k(4, n, k, alpha, a, b, beta, c),
+        4 => gemm_nn_any::<false>(4, n, k, alpha, a, b, beta, c),
         #[cfg(feature = "fixed-size-kernels")]
-        5 => gemm_nn_k(5, n, k, alpha, a, b, beta, c),
+        5 => gemm_nn_any::<false>(5, n, k, alpha, a, b, beta, c),
         #[cfg(feature = "fixed-size-kernels")]
-        6 => gemm_nn_k(6, n, k, alpha, a, b, beta, c),
+        6 => gemm_nn_any::<false>(6, n, k, alpha, a, b, beta, c),
         #[cfg(feature = "fixed-size-kernels")]
-        7 => gemm_nn_k(7, n, k, alpha, a, b, beta, c),
+        7 => gemm_nn_any::<false>(7, n, k, alpha, a, b, beta, c),
         #[cfg(feature = "fixed-size-kernels")]
-        8 => gemm_nn_k(8, n, k, alpha, a, b, beta, c),
-        _ => gemm_nn_k(m, n, k, alpha, a, b, beta, c),
+        8 => gemm_nn_any::<false>(8, n, k, alpha, a, b, beta, c),
+        _ => gemm_nn_any::<false>(m, n, k, alpha, a, b, beta, c),
     }
 }
 
@@ -745,18 +759,24 @@ pub fn gemm_nn(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], b
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(crate) fn gemm_nn_k(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], beta: f64, c: &mut [f64]) {
+    gemm_nn_any::<true>(m, n, k, alpha, a, b, beta, c)
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gemm_nn_any<const LOCAL: bool>(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: &[f64], beta: f64, c: &mut [f64]) {
     debug_assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
     let mut j = 0;
     if m > 0 {
         // Two columns of C per pass over A (each column computed exactly as `gemv_n` does).
         while j + 1 < n {
             let (c0, c1) = c[j * m..(j + 2) * m].split_at_mut(m);
-            gemv_n2(m, k, alpha, a, &b[j * k..j * k + k], &b[(j + 1) * k..(j + 2) * k], beta, c0, c1);
+            gemv_n2::<LOCAL>(m, k, alpha, a, &b[j * k..j * k + k], &b[(j + 1) * k..(j + 2) * k], beta, c0, c1);
             j += 2;
         }
     }
     for j in j..n {
-        gemv_n_k(m, k, alpha, a, &b[j * k..j * k + k], beta, &mut c[j * m..j * m + m]);
+        gemv_n_any::<LOCAL>(m, k, alpha, a, &b[j * k..j * k + k], beta, &mut c[j * m..j * m + m]);
     }
 }
 
@@ -764,8 +784,8 @@ pub(crate) fn gemm_nn_k(m: usize, n: usize, k: usize, alpha: f64, a: &[f64], b: 
 /// `y` entry receives the operations `gemv_n` performs, in its order.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn gemv_n2(m: usize, n: usize, alpha: f64, a: &[f64], x0: &[f64], x1: &[f64], beta: f64, y0: &mut [f64], y1: &mut [f64]) {
-    if m <= GEMV_LOCAL_MAX {
+fn gemv_n2<const LOCAL: bool>(m: usize, n: usize, alpha: f64, a: &[f64], x0: &[f64], x1: &[f64], beta: f64, y0: &mut [f64], y1: &mut [f64]) {
+    if LOCAL && m <= GEMV_LOCAL_MAX {
         // On local copies, as in `gemv_n_k`.
         let (mut v0, mut v1) = ([0.0f64; GEMV_LOCAL_MAX], [0.0f64; GEMV_LOCAL_MAX]);
         let (v0, v1) = (&mut v0[..m], &mut v1[..m]);
@@ -1099,24 +1119,30 @@ pub fn trsv_ln(n: usize, l: &[f64], x: &mut [f64]) {
     // small orders get a compile-time-constant copy (same operations, as in `gemv_n`)
     match n {
         #[cfg(feature = "fixed-size-kernels")]
-        4 => trsv_ln_k(4, l, x),
+        4 => trsv_ln_any::<false>(4, l, x),
         #[cfg(feature = "fixed-size-kernels")]
-        5 => trsv_ln_k(5, l, x),
+        5 => trsv_ln_any::<false>(5, l, x),
         #[cfg(feature = "fixed-size-kernels")]
-        6 => trsv_ln_k(6, l, x),
+        6 => trsv_ln_any::<false>(6, l, x),
         #[cfg(feature = "fixed-size-kernels")]
-        7 => trsv_ln_k(7, l, x),
+        7 => trsv_ln_any::<false>(7, l, x),
         #[cfg(feature = "fixed-size-kernels")]
-        8 => trsv_ln_k(8, l, x),
-        _ => trsv_ln_k(n, l, x),
+        8 => trsv_ln_any::<false>(8, l, x),
+        _ => trsv_ln_any::<false>(n, l, x),
     }
 }
 
 /// [`trsv_ln`] (inlined into each call with a constant `n`).
 #[inline(always)]
 pub(crate) fn trsv_ln_k(n: usize, l: &[f64], x: &mut [f64]) {
+    trsv_ln_any::<true>(n, l, x)
+}
+
+/// [`trsv_ln_k`] with (`LOCAL`) or without the local copy of `x`, as in [`gemv_n_any`].
+#[inline(always)]
+fn trsv_ln_any<const LOCAL: bool>(n: usize, l: &[f64], x: &mut [f64]) {
     debug_assert!(l.len() >= n * n && x.len() >= n);
-    if n <= GEMV_LOCAL_MAX {
+    if LOCAL && n <= GEMV_LOCAL_MAX {
         // On a local copy, as in `gemv_n_k`.
         let mut v = [0.0f64; GEMV_LOCAL_MAX];
         let v = &mut v[..n];
@@ -1146,24 +1172,30 @@ pub fn trsv_lt(n: usize, l: &[f64], x: &mut [f64]) {
     // small orders get a compile-time-constant copy (same operations, as in `gemv_n`)
     match n {
         #[cfg(feature = "fixed-size-kernels")]
-        4 => trsv_lt_k(4, l, x),
+        4 => trsv_lt_any::<false>(4, l, x),
         #[cfg(feature = "fixed-size-kernels")]
-        5 => trsv_lt_k(5, l, x),
+        5 => trsv_lt_any::<false>(5, l, x),
         #[cfg(feature = "fixed-size-kernels")]
-        6 => trsv_lt_k(6, l, x),
+        6 => trsv_lt_any::<false>(6, l, x),
         #[cfg(feature = "fixed-size-kernels")]
-        7 => trsv_lt_k(7, l, x),
+        7 => trsv_lt_any::<false>(7, l, x),
         #[cfg(feature = "fixed-size-kernels")]
-        8 => trsv_lt_k(8, l, x),
-        _ => trsv_lt_k(n, l, x),
+        8 => trsv_lt_any::<false>(8, l, x),
+        _ => trsv_lt_any::<false>(n, l, x),
     }
 }
 
 /// [`trsv_lt`] (inlined into each call with a constant `n`).
 #[inline(always)]
 pub(crate) fn trsv_lt_k(n: usize, l: &[f64], x: &mut [f64]) {
+    trsv_lt_any::<true>(n, l, x)
+}
+
+/// [`trsv_lt_k`] with (`LOCAL`) or without the local copy of `x`, as in [`gemv_n_any`].
+#[inline(always)]
+fn trsv_lt_any<const LOCAL: bool>(n: usize, l: &[f64], x: &mut [f64]) {
     debug_assert!(l.len() >= n * n && x.len() >= n);
-    if n <= GEMV_LOCAL_MAX {
+    if LOCAL && n <= GEMV_LOCAL_MAX {
         // On a local copy, as in `gemv_n_k`.
         let mut v = [0.0f64; GEMV_LOCAL_MAX];
         let v = &mut v[..n];
@@ -1194,24 +1226,29 @@ pub fn trsm_lln(n: usize, m: usize, l: &[f64], b: &mut [f64]) {
     // small orders get a compile-time-constant copy (same operations, as in `gemv_n`)
     match n {
         #[cfg(feature = "fixed-size-kernels")]
-        4 => trsm_lln_k(4, m, l, b),
+        4 => trsm_lln_any::<false>(4, m, l, b),
         #[cfg(feature = "fixed-size-kernels")]
-        5 => trsm_lln_k(5, m, l, b),
+        5 => trsm_lln_any::<false>(5, m, l, b),
         #[cfg(feature = "fixed-size-kernels")]
-        6 => trsm_lln_k(6, m, l, b),
+        6 => trsm_lln_any::<false>(6, m, l, b),
         #[cfg(feature = "fixed-size-kernels")]
-        7 => trsm_lln_k(7, m, l, b),
+        7 => trsm_lln_any::<false>(7, m, l, b),
         #[cfg(feature = "fixed-size-kernels")]
-        8 => trsm_lln_k(8, m, l, b),
-        _ => trsm_lln_k(n, m, l, b),
+        8 => trsm_lln_any::<false>(8, m, l, b),
+        _ => trsm_lln_any::<false>(n, m, l, b),
     }
 }
 
 /// [`trsm_lln`] (inlined into each call with a constant `n`).
 #[inline(always)]
 pub(crate) fn trsm_lln_k(n: usize, m: usize, l: &[f64], b: &mut [f64]) {
+    trsm_lln_any::<true>(n, m, l, b)
+}
+
+#[inline(always)]
+fn trsm_lln_any<const LOCAL: bool>(n: usize, m: usize, l: &[f64], b: &mut [f64]) {
     for j in 0..m {
-        trsv_ln_k(n, l, &mut b[j * n..j * n + n]);
+        trsv_ln_any::<LOCAL>(n, l, &mut b[j * n..j * n + n]);
     }
 }
 
