@@ -98,7 +98,9 @@ fn gemv_n_any<const LOCAL: bool>(m: usize, n: usize, alpha: f64, a: &[f64], x: &
     if LOCAL && m <= GEMV_LOCAL_MAX {
         // `y` on a local copy, which lives in registers: the compiler cannot prove `y` apart
         // from `a` and `x` (views of one block), so on `y` itself every column pass stores
-        // and reloads it. Each entry receives the same operations in the same order.
+        // and reloads it. Each entry receives the same operations in the same order. (Written
+        // out, not through `on_local`: through the closure the copy was not kept in registers,
+        // 76.0 M -> 94.9 M instructions in the bench's QP.)
         let mut v = [0.0f64; GEMV_LOCAL_MAX];
         let v = &mut v[..m];
         v.copy_from_slice(&y[..m]);
@@ -111,6 +113,22 @@ fn gemv_n_any<const LOCAL: bool>(m: usize, n: usize, alpha: f64, a: &[f64], x: &
 
 /// Longest `y` [`gemv_n_k`] works on as a local copy (a stage's rows).
 const GEMV_LOCAL_MAX: usize = 16;
+
+/// `f(v)` on a local copy of `v` when `LOCAL` and `v` has at most [`GEMV_LOCAL_MAX`] entries
+/// (see [`gemv_n_any`]), on `v` itself otherwise.
+#[inline(always)]
+fn on_local<const LOCAL: bool>(v: &mut [f64], f: impl FnOnce(&mut [f64])) {
+    let n = v.len();
+    if LOCAL && n <= GEMV_LOCAL_MAX {
+        let mut buf = [0.0f64; GEMV_LOCAL_MAX];
+        let copy = &mut buf[..n];
+        copy.copy_from_slice(v);
+        f(copy);
+        v.copy_from_slice(copy);
+    } else {
+        f(v)
+    }
+}
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
@@ -786,7 +804,7 @@ fn gemm_nn_any<const LOCAL: bool>(m: usize, n: usize, k: usize, alpha: f64, a: &
 #[inline(always)]
 fn gemv_n2<const LOCAL: bool>(m: usize, n: usize, alpha: f64, a: &[f64], x0: &[f64], x1: &[f64], beta: f64, y0: &mut [f64], y1: &mut [f64]) {
     if LOCAL && m <= GEMV_LOCAL_MAX {
-        // On local copies, as in `gemv_n_k`.
+        // On local copies, written out as in `gemv_n_any`.
         let (mut v0, mut v1) = ([0.0f64; GEMV_LOCAL_MAX], [0.0f64; GEMV_LOCAL_MAX]);
         let (v0, v1) = (&mut v0[..m], &mut v1[..m]);
         v0.copy_from_slice(&y0[..m]);
@@ -1142,16 +1160,7 @@ pub(crate) fn trsv_ln_k(n: usize, l: &[f64], x: &mut [f64]) {
 #[inline(always)]
 fn trsv_ln_any<const LOCAL: bool>(n: usize, l: &[f64], x: &mut [f64]) {
     debug_assert!(l.len() >= n * n && x.len() >= n);
-    if LOCAL && n <= GEMV_LOCAL_MAX {
-        // On a local copy, as in `gemv_n_k`.
-        let mut v = [0.0f64; GEMV_LOCAL_MAX];
-        let v = &mut v[..n];
-        v.copy_from_slice(&x[..n]);
-        trsv_ln_body(n, l, v);
-        x[..n].copy_from_slice(v);
-    } else {
-        trsv_ln_body(n, l, x);
-    }
+    on_local::<LOCAL>(&mut x[..n], |x| trsv_ln_body(n, l, x));
 }
 
 #[inline(always)]
@@ -1195,16 +1204,7 @@ pub(crate) fn trsv_lt_k(n: usize, l: &[f64], x: &mut [f64]) {
 #[inline(always)]
 fn trsv_lt_any<const LOCAL: bool>(n: usize, l: &[f64], x: &mut [f64]) {
     debug_assert!(l.len() >= n * n && x.len() >= n);
-    if LOCAL && n <= GEMV_LOCAL_MAX {
-        // On a local copy, as in `gemv_n_k`.
-        let mut v = [0.0f64; GEMV_LOCAL_MAX];
-        let v = &mut v[..n];
-        v.copy_from_slice(&x[..n]);
-        trsv_lt_body(n, l, v);
-        x[..n].copy_from_slice(v);
-    } else {
-        trsv_lt_body(n, l, x);
-    }
+    on_local::<LOCAL>(&mut x[..n], |x| trsv_lt_body(n, l, x));
 }
 
 #[inline(always)]
