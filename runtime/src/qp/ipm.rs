@@ -2122,4 +2122,68 @@ mod tests {
         solver.set_stage_kernels(StageKernels::sized::<7, 4, 12>());
         assert_eq!(solver.stage_kernels().sizes(), Some((7, 4, 12)));
     }
+
+    /// The residual vectors of every stage, bit for bit (the dynamics residual included).
+    fn residual_bits(solver: &QpSolverIn<'_>) -> std::vec::Vec<u64> {
+        let mut out = std::vec::Vec::new();
+        for w in solver.st.iter() {
+            for v in [&*w.res.r_z, &*w.res.r_tu, &*w.res.r_tl, &*w.res.r_su, &*w.res.r_sl, &*w.lq.rb] {
+                out.extend(v.iter().map(|x| x.to_bits()));
+            }
+        }
+        out
+    }
+
+    /// Refinement computes its defect in a buffer of its own and solves on it, so the
+    /// residuals of the iterate are still in place afterwards: the corrector guard and the
+    /// later refinement passes rely on that instead of recomputing them. Checked on iterations
+    /// of a small QP with active bounds, a soft row and a hard row, with a threshold that makes
+    /// every pass solve.
+    #[test]
+    fn refinement_leaves_the_residuals_of_the_iterate_in_place() {
+        // Double integrator, N = 4, |u| <= 0.4, a soft and a hard row on the state, x0 = (1, 0).
+        let mut qp = OcpQp::zeros(2, 1, &[1, 1, 1, 1, 1]);
+        let n = qp.horizon();
+        for (k, s) in qp.stages.iter_mut().enumerate() {
+            s.h = if k < n { std::vec![1.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.5] } else { std::vec![2.0, 0.0, 0.0, 1.0] };
+            s.g[0] = -0.2;
+            if k < n {
+                s.a = std::vec![1.0, 0.0, 0.1, 1.0];
+                s.b = std::vec![0.005, 0.1];
+                s.lbu = std::vec![-0.4];
+                s.ubu = std::vec![0.4];
+            }
+            s.c = std::vec![1.0, 0.5];
+            s.ug = std::vec![0.9];
+            if k % 2 == 1 {
+                s.soft = std::vec![Some(crate::SoftPenalty { l1: 5.0, l2: 1.0 })];
+            }
+        }
+        qp.x0 = std::vec![1.0, 0.0];
+        let mut solver = QpSolverIn::new(&qp, QpSettings::default()).unwrap();
+        for (s, w) in qp.stages.iter().zip(solver.st.iter_mut()) {
+            w.qp.load(s);
+        }
+        solver.x0.copy_from_slice(&qp.x0);
+        solver.load::<0, 0, 0>();
+        solver.init_cold();
+        assert!(solver.ncomp > 0);
+        for it in 0..6 {
+            let r = solver.residuals::<0, 0, 0>();
+            riccati::factor::<_, 0, 0>(&mut solver.st, None, |w| QpSolverIn::weights_stage::<0, 0, 0>(w)).unwrap();
+            solver.newton_step::<0, 0, 0>(Some((0.0, false)));
+            solver.newton_step::<0, 0, 0>(Some((0.1 * r.mu, true)));
+            let before = residual_bits(&solver);
+            let step: std::vec::Vec<u64> = solver.st.iter().flat_map(|w| w.step.z.iter().map(|x| x.to_bits())).collect();
+            // A negative threshold: every defect is above it, so the pass solves on it.
+            assert!(solver.refine::<0, 0, 0>(-1.0), "iteration {it}: no correction solve");
+            let after: std::vec::Vec<u64> = solver.st.iter().flat_map(|w| w.step.z.iter().map(|x| x.to_bits())).collect();
+            assert_ne!(step, after, "iteration {it}: the correction changed nothing");
+            assert_eq!(residual_bits(&solver), before, "iteration {it}: refinement changed the residuals");
+            solver.residuals::<0, 0, 0>();
+            assert_eq!(residual_bits(&solver), before, "iteration {it}: the residuals are not the iterate's");
+            let alpha = solver.step_length(TAU);
+            solver.update::<0, 0, 0>(alpha);
+        }
+    }
 }
