@@ -1297,36 +1297,34 @@ impl<'a> QpSolverIn<'a> {
     /// Run per stage inside the factorisation's sweep (`riccati::factor`).
     #[inline(always)]
     fn weights_stage<const NX: usize, const NU: usize, const NG: usize>(w: &mut StageWork<'_>) {
-        {
-            with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
-                let m = nz + ng;
-                // Slices bound to locals of their exact lengths (no reloads, no bounds checks);
-                // the arithmetic is that of the indexed loops.
-                let (it, side, cond) = (&w.it, &w.side, &mut w.cond);
-                let (t_u, t_l, lam_u, lam_l) = (&it.t_u[..m], &it.t_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
-                let (mu, ml) = (&side.mu[..m], &side.ml[..m]);
-                let (inv_tu, inv_tl) = (&mut cond.inv_tu[..m], &mut cond.inv_tl[..m]);
-                let (w_u, w_l, w_row) = (&mut cond.w_u[..m], &mut cond.w_l[..m], &mut cond.w_row[..m]);
-                side_weights([mu, ml, t_u, t_l, lam_u, lam_l], [inv_tu, inv_tl, w_u, w_l, w_row]);
-                let (su_on, sl_on, l2) = (&side.su_on[..ng], &side.sl_on[..ng], &side.l2[..ng]);
-                let (s_u, s_l, lam_su, lam_sl) = (&it.s_u[..ng], &it.s_l[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
-                let (inv_su, inv_sl) = (&mut cond.inv_su[..ng], &mut cond.inv_sl[..ng]);
-                let (big_q_u, big_q_l) = (&mut cond.big_q_u[..ng], &mut cond.big_q_l[..ng]);
-                soft_weights([su_on, sl_on], [s_u, s_l, lam_su, lam_sl, l2, &w_u[nz..m], &w_l[nz..m]], [inv_su, inv_sl, big_q_u, big_q_l, &mut w_row[nz..m]]);
-                w.lq.hc.copy_from_slice(hess(&w.qp, w.hreg, w.use_hreg));
-                // The diagonal (entries `i (nz + 1)`): the barrier weights, then the shift of the
-                // input block (iterators instead of indexing: no bounds checks, same additions).
-                for (h, wr) in w.lq.hc[..nz * nz].iter_mut().step_by(nz + 1).zip(&w.cond.w_row[..nz]) {
-                    *h += *wr;
-                }
-                let u_shift = w.lq.u_shift;
-                for h in w.lq.hc[..nz * nz].iter_mut().step_by(nz + 1).skip(w.nx) {
-                    *h += u_shift;
-                }
-                // `lq.pab` is the factorisation's scratch, free until the next factorisation.
-                w.rows.syrk_diag_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, &w.cond.w_row[nz..], w.lq.hc, w.lq.pab);
-            });
-        }
+        with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
+            let m = nz + ng;
+            // Slices bound to locals of their exact lengths (no reloads, no bounds checks);
+            // the arithmetic is that of the indexed loops.
+            let (it, side, cond) = (&w.it, &w.side, &mut w.cond);
+            let (t_u, t_l, lam_u, lam_l) = (&it.t_u[..m], &it.t_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
+            let (mu, ml) = (&side.mu[..m], &side.ml[..m]);
+            let (inv_tu, inv_tl) = (&mut cond.inv_tu[..m], &mut cond.inv_tl[..m]);
+            let (w_u, w_l, w_row) = (&mut cond.w_u[..m], &mut cond.w_l[..m], &mut cond.w_row[..m]);
+            side_weights([mu, ml, t_u, t_l, lam_u, lam_l], [inv_tu, inv_tl, w_u, w_l, w_row]);
+            let (su_on, sl_on, l2) = (&side.su_on[..ng], &side.sl_on[..ng], &side.l2[..ng]);
+            let (s_u, s_l, lam_su, lam_sl) = (&it.s_u[..ng], &it.s_l[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
+            let (inv_su, inv_sl) = (&mut cond.inv_su[..ng], &mut cond.inv_sl[..ng]);
+            let (big_q_u, big_q_l) = (&mut cond.big_q_u[..ng], &mut cond.big_q_l[..ng]);
+            soft_weights([su_on, sl_on], [s_u, s_l, lam_su, lam_sl, l2, &w_u[nz..m], &w_l[nz..m]], [inv_su, inv_sl, big_q_u, big_q_l, &mut w_row[nz..m]]);
+            w.lq.hc.copy_from_slice(hess(&w.qp, w.hreg, w.use_hreg));
+            // The diagonal (entries `i (nz + 1)`): the barrier weights, then the shift of the
+            // input block (iterators instead of indexing: no bounds checks, same additions).
+            for (h, wr) in w.lq.hc[..nz * nz].iter_mut().step_by(nz + 1).zip(&w.cond.w_row[..nz]) {
+                *h += *wr;
+            }
+            let u_shift = w.lq.u_shift;
+            for h in w.lq.hc[..nz * nz].iter_mut().step_by(nz + 1).skip(w.nx) {
+                *h += u_shift;
+            }
+            // `lq.pab` is the factorisation's scratch, free until the next factorisation.
+            w.rows.syrk_diag_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, &w.cond.w_row[nz..], w.lq.hc, w.lq.pab);
+        });
     }
 
     /// Complementarity right-hand sides of one stage: `t lam - target` (predictor: target 0),
@@ -1373,131 +1371,127 @@ impl<'a> QpSolverIn<'a> {
     /// terms and the condensed gradient `gc`.
     #[inline(always)]
     fn newton_rhs_stage<const NX: usize, const NU: usize, const NG: usize>(w: &mut StageWork<'_>, rhs: Option<(f64, bool)>) {
-        {
-            with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
-                let m = nz + ng;
-                match rhs {
-                    Some((target, false)) => Self::comp_rhs_stage::<false>(w, target, m, ng),
-                    Some((target, true)) => Self::comp_rhs_stage::<true>(w, target, m, ng),
-                    None => {
-                        let (it, res, cond) = (&w.it, &w.res, &mut w.cond);
-                        let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[..m], &it.lam_l[..m], &res.r_tu[..m], &res.r_tl[..m]);
-                        let (c_u, c_l, inv_tu, inv_tl) = (&res.c_u[..m], &res.c_l[..m], &cond.inv_tu[..m], &cond.inv_tl[..m]);
-                        for (i, q) in cond.q_row[..m].iter_mut().enumerate() {
-                            let qu = (lam_u[i] * r_tu[i] - c_u[i]) * inv_tu[i];
-                            let ql = (lam_l[i] * r_tl[i] - c_l[i]) * inv_tl[i];
-                            *q = qu - ql;
-                        }
+        with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
+            let m = nz + ng;
+            match rhs {
+                Some((target, false)) => Self::comp_rhs_stage::<false>(w, target, m, ng),
+                Some((target, true)) => Self::comp_rhs_stage::<true>(w, target, m, ng),
+                None => {
+                    let (it, res, cond) = (&w.it, &w.res, &mut w.cond);
+                    let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[..m], &it.lam_l[..m], &res.r_tu[..m], &res.r_tl[..m]);
+                    let (c_u, c_l, inv_tu, inv_tl) = (&res.c_u[..m], &res.c_l[..m], &cond.inv_tu[..m], &cond.inv_tl[..m]);
+                    for (i, q) in cond.q_row[..m].iter_mut().enumerate() {
+                        let qu = (lam_u[i] * r_tu[i] - c_u[i]) * inv_tu[i];
+                        let ql = (lam_l[i] * r_tl[i] - c_l[i]) * inv_tl[i];
+                        *q = qu - ql;
                     }
                 }
-                let (it, res, cond, side) = (&w.it, &w.res, &mut w.cond, &w.side);
-                {
-                    let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[nz..m], &it.lam_l[nz..m], &res.r_tu[nz..m], &res.r_tl[nz..m]);
-                    let (c_u, c_l, inv_tu, inv_tl) = (&res.c_u[nz..m], &res.c_l[nz..m], &cond.inv_tu[nz..m], &cond.inv_tl[nz..m]);
-                    let (w_u, w_l, q_row) = (&cond.w_u[nz..m], &cond.w_l[nz..m], &mut cond.q_row[nz..m]);
-                    let l2 = &side.l2[..ng];
-                    let (lam_su, lam_sl, inv_su, inv_sl) = (&it.lam_su[..ng], &it.lam_sl[..ng], &cond.inv_su[..ng], &cond.inv_sl[..ng]);
-                    let (r_su, r_sl, c_su, c_sl) = (&res.r_su[..ng], &res.r_sl[..ng], &res.c_su[..ng], &res.c_sl[..ng]);
-                    let (rho_u, rho_l, big_q_u, big_q_l) = (&mut cond.rho_u[..ng], &mut cond.rho_l[..ng], &cond.big_q_u[..ng], &cond.big_q_l[..ng]);
-                    // Only the soft sides in use (index lists of `load`); upper before lower for
-                    // each row as in the flagged loop, and rows do not interact.
-                    for &j in &side.on_su[..side.n_on_su] {
-                        // q~ = q - W rho / Q with rho = rho' + q, written as
-                        // (q (l2 + W_s) - W rho') / Q to avoid cancelling two huge terms when W >> W_s.
-                        if let (Some(q), Some(rho)) = (q_row.get_mut(j), rho_u.get_mut(j)) {
-                            let qu = (lam_u[j] * r_tu[j] - c_u[j]) * inv_tu[j];
-                            let ws = lam_su[j] * inv_su[j];
-                            let rho_p = -r_su[j] - c_su[j] * inv_su[j];
-                            *rho = rho_p + qu;
-                            let qt = (qu * (l2[j] + ws) - w_u[j] * rho_p) / big_q_u[j];
-                            *q += qt - qu;
-                        }
-                    }
-                    for &j in &side.on_sl[..side.n_on_sl] {
-                        if let (Some(q), Some(rho)) = (q_row.get_mut(j), rho_l.get_mut(j)) {
-                            let ql = (lam_l[j] * r_tl[j] - c_l[j]) * inv_tl[j];
-                            let ws = lam_sl[j] * inv_sl[j];
-                            let rho_p = -r_sl[j] - c_sl[j] * inv_sl[j];
-                            *rho = rho_p + ql;
-                            let qt = (ql * (l2[j] + ws) - w_l[j] * rho_p) / big_q_l[j];
-                            // q_row holds q_u - q_l; the lower side enters with a minus sign.
-                            *q -= qt - ql;
-                        }
+            }
+            let (it, res, cond, side) = (&w.it, &w.res, &mut w.cond, &w.side);
+            {
+                let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[nz..m], &it.lam_l[nz..m], &res.r_tu[nz..m], &res.r_tl[nz..m]);
+                let (c_u, c_l, inv_tu, inv_tl) = (&res.c_u[nz..m], &res.c_l[nz..m], &cond.inv_tu[nz..m], &cond.inv_tl[nz..m]);
+                let (w_u, w_l, q_row) = (&cond.w_u[nz..m], &cond.w_l[nz..m], &mut cond.q_row[nz..m]);
+                let l2 = &side.l2[..ng];
+                let (lam_su, lam_sl, inv_su, inv_sl) = (&it.lam_su[..ng], &it.lam_sl[..ng], &cond.inv_su[..ng], &cond.inv_sl[..ng]);
+                let (r_su, r_sl, c_su, c_sl) = (&res.r_su[..ng], &res.r_sl[..ng], &res.c_su[..ng], &res.c_sl[..ng]);
+                let (rho_u, rho_l, big_q_u, big_q_l) = (&mut cond.rho_u[..ng], &mut cond.rho_l[..ng], &cond.big_q_u[..ng], &cond.big_q_l[..ng]);
+                // Only the soft sides in use (index lists of `load`); upper before lower for
+                // each row as in the flagged loop, and rows do not interact.
+                for &j in &side.on_su[..side.n_on_su] {
+                    // q~ = q - W rho / Q with rho = rho' + q, written as
+                    // (q (l2 + W_s) - W rho') / Q to avoid cancelling two huge terms when W >> W_s.
+                    if let (Some(q), Some(rho)) = (q_row.get_mut(j), rho_u.get_mut(j)) {
+                        let qu = (lam_u[j] * r_tu[j] - c_u[j]) * inv_tu[j];
+                        let ws = lam_su[j] * inv_su[j];
+                        let rho_p = -r_su[j] - c_su[j] * inv_su[j];
+                        *rho = rho_p + qu;
+                        let qt = (qu * (l2[j] + ws) - w_u[j] * rho_p) / big_q_u[j];
+                        *q += qt - qu;
                     }
                 }
-                let gc = &mut w.lq.gc[..nz];
-                for ((g, r), q) in gc.iter_mut().zip(&res.r_z[..nz]).zip(&cond.q_row[..nz]) {
-                    *g = r + q;
+                for &j in &side.on_sl[..side.n_on_sl] {
+                    if let (Some(q), Some(rho)) = (q_row.get_mut(j), rho_l.get_mut(j)) {
+                        let ql = (lam_l[j] * r_tl[j] - c_l[j]) * inv_tl[j];
+                        let ws = lam_sl[j] * inv_sl[j];
+                        let rho_p = -r_sl[j] - c_sl[j] * inv_sl[j];
+                        *rho = rho_p + ql;
+                        let qt = (ql * (l2[j] + ws) - w_l[j] * rho_p) / big_q_l[j];
+                        // q_row holds q_u - q_l; the lower side enters with a minus sign.
+                        *q -= qt - ql;
+                    }
                 }
-                w.rows.mul_t_add_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, &cond.q_row[nz..], gc);
-            });
-        }
+            }
+            let gc = &mut w.lq.gc[..nz];
+            for ((g, r), q) in gc.iter_mut().zip(&res.r_z[..nz]).zip(&cond.q_row[..nz]) {
+                *g = r + q;
+            }
+            w.rows.mul_t_add_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, &cond.q_row[nz..], gc);
+        });
     }
 
     /// The recovery of one stage's eliminated step components (`dt`, `dlam`, `ds`, `dlam_s`)
     /// from its `dz`, in [`newton_step`](Self::newton_step).
     #[inline(always)]
     fn newton_recover_stage<const NX: usize, const NU: usize, const NG: usize>(w: &mut StageWork<'_>) {
-        {
-            with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
-                let m = nz + ng;
-                let (it, res, cond, side, step) = (&w.it, &w.res, &mut w.cond, &w.side, &mut w.step);
-                // Box rows are `dz` itself: only the general rows are formed (no small memcpy).
-                let rowv = &mut cond.rowv[..m];
-                w.rows.mul_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, step.z, &mut rowv[nz..]);
-                let (rowv, dz) = (&*rowv, &step.z[..nz]);
-                {
-                    let (su_on, sl_on, rho_u, rho_l) = (&side.su_on[..ng], &side.sl_on[..ng], &cond.rho_u[..ng], &cond.rho_l[..ng]);
-                    let (w_u, w_l, big_q_u, big_q_l) = (&cond.w_u[nz..m], &cond.w_l[nz..m], &cond.big_q_u[..ng], &cond.big_q_l[..ng]);
-                    let (c_su, c_sl, lam_su, lam_sl) = (&res.c_su[..ng], &res.c_sl[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
-                    let (inv_su, inv_sl, rv) = (&cond.inv_su[..ng], &cond.inv_sl[..ng], &rowv[nz..m]);
-                    let (ds_u, ds_l) = (&mut step.s_u[..ng], &mut step.s_l[..ng]);
-                    let (dlam_su, dlam_sl) = (&mut step.lam_su[..ng], &mut step.lam_sl[..ng]);
-                    for j in 0..ng {
-                        let v = rv[j];
-                        let (mut dsu, mut dsl) = (0.0, 0.0);
-                        if su_on[j] {
-                            dsu = (rho_u[j] + w_u[j] * v) / big_q_u[j];
-                            dlam_su[j] = (-c_su[j] - lam_su[j] * dsu) * inv_su[j];
-                        } else {
-                            dlam_su[j] = 0.0;
-                        }
-                        if sl_on[j] {
-                            dsl = (rho_l[j] - w_l[j] * v) / big_q_l[j];
-                            dlam_sl[j] = (-c_sl[j] - lam_sl[j] * dsl) * inv_sl[j];
-                        } else {
-                            dlam_sl[j] = 0.0;
-                        }
-                        ds_u[j] = dsu;
-                        ds_l[j] = dsl;
+        with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
+            let m = nz + ng;
+            let (it, res, cond, side, step) = (&w.it, &w.res, &mut w.cond, &w.side, &mut w.step);
+            // Box rows are `dz` itself: only the general rows are formed (no small memcpy).
+            let rowv = &mut cond.rowv[..m];
+            w.rows.mul_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, step.z, &mut rowv[nz..]);
+            let (rowv, dz) = (&*rowv, &step.z[..nz]);
+            {
+                let (su_on, sl_on, rho_u, rho_l) = (&side.su_on[..ng], &side.sl_on[..ng], &cond.rho_u[..ng], &cond.rho_l[..ng]);
+                let (w_u, w_l, big_q_u, big_q_l) = (&cond.w_u[nz..m], &cond.w_l[nz..m], &cond.big_q_u[..ng], &cond.big_q_l[..ng]);
+                let (c_su, c_sl, lam_su, lam_sl) = (&res.c_su[..ng], &res.c_sl[..ng], &it.lam_su[..ng], &it.lam_sl[..ng]);
+                let (inv_su, inv_sl, rv) = (&cond.inv_su[..ng], &cond.inv_sl[..ng], &rowv[nz..m]);
+                let (ds_u, ds_l) = (&mut step.s_u[..ng], &mut step.s_l[..ng]);
+                let (dlam_su, dlam_sl) = (&mut step.lam_su[..ng], &mut step.lam_sl[..ng]);
+                for j in 0..ng {
+                    let v = rv[j];
+                    let (mut dsu, mut dsl) = (0.0, 0.0);
+                    if su_on[j] {
+                        dsu = (rho_u[j] + w_u[j] * v) / big_q_u[j];
+                        dlam_su[j] = (-c_su[j] - lam_su[j] * dsu) * inv_su[j];
+                    } else {
+                        dlam_su[j] = 0.0;
                     }
+                    if sl_on[j] {
+                        dsl = (rho_l[j] - w_l[j] * v) / big_q_l[j];
+                        dlam_sl[j] = (-c_sl[j] - lam_sl[j] * dsl) * inv_sl[j];
+                    } else {
+                        dlam_sl[j] = 0.0;
+                    }
+                    ds_u[j] = dsu;
+                    ds_l[j] = dsl;
                 }
-                let (mu, ml, r_tu, r_tl) = (&side.mu[..m], &side.ml[..m], &res.r_tu[..m], &res.r_tl[..m]);
-                let (c_u, c_l, lam_u, lam_l) = (&res.c_u[..m], &res.c_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
-                let (inv_tu, inv_tl, ds_u, ds_l) = (&cond.inv_tu[..m], &cond.inv_tl[..m], &step.s_u[..ng], &step.s_l[..ng]);
-                let (dt_u, dt_l) = (&mut step.t_u[..m], &mut step.t_l[..m]);
-                let (dlam_u, dlam_l) = (&mut step.lam_u[..m], &mut step.lam_l[..m]);
-                // Box rows (no slack: `ds = +0`, the `+ 0.0` of the one-loop form, which keeps its
-                // signed zeros).
-                let (dt_bu, dt_gu) = dt_u.split_at_mut(nz);
-                let (dt_bl, dt_gl) = dt_l.split_at_mut(nz);
-                let (dlam_bu, dlam_gu) = dlam_u.split_at_mut(nz);
-                let (dlam_bl, dlam_gl) = dlam_l.split_at_mut(nz);
-                side_steps::<false>(
-                    [&mu[..nz], &ml[..nz], &r_tu[..nz], &r_tl[..nz], &c_u[..nz], &c_l[..nz], &lam_u[..nz], &lam_l[..nz], &inv_tu[..nz], &inv_tl[..nz]],
-                    dz,
-                    [&[], &[]],
-                    [dt_bu, dt_bl, dlam_bu, dlam_bl],
-                );
-                // General rows: every slice from row nz on, all of length m - nz.
-                side_steps::<true>(
-                    [&mu[nz..], &ml[nz..], &r_tu[nz..], &r_tl[nz..], &c_u[nz..], &c_l[nz..], &lam_u[nz..], &lam_l[nz..], &inv_tu[nz..], &inv_tl[nz..]],
-                    &rowv[nz..m],
-                    [ds_u, ds_l],
-                    [dt_gu, dt_gl, dlam_gu, dlam_gl],
-                );
-            });
-        }
+            }
+            let (mu, ml, r_tu, r_tl) = (&side.mu[..m], &side.ml[..m], &res.r_tu[..m], &res.r_tl[..m]);
+            let (c_u, c_l, lam_u, lam_l) = (&res.c_u[..m], &res.c_l[..m], &it.lam_u[..m], &it.lam_l[..m]);
+            let (inv_tu, inv_tl, ds_u, ds_l) = (&cond.inv_tu[..m], &cond.inv_tl[..m], &step.s_u[..ng], &step.s_l[..ng]);
+            let (dt_u, dt_l) = (&mut step.t_u[..m], &mut step.t_l[..m]);
+            let (dlam_u, dlam_l) = (&mut step.lam_u[..m], &mut step.lam_l[..m]);
+            // Box rows (no slack: `ds = +0`, the `+ 0.0` of the one-loop form, which keeps its
+            // signed zeros).
+            let (dt_bu, dt_gu) = dt_u.split_at_mut(nz);
+            let (dt_bl, dt_gl) = dt_l.split_at_mut(nz);
+            let (dlam_bu, dlam_gu) = dlam_u.split_at_mut(nz);
+            let (dlam_bl, dlam_gl) = dlam_l.split_at_mut(nz);
+            side_steps::<false>(
+                [&mu[..nz], &ml[..nz], &r_tu[..nz], &r_tl[..nz], &c_u[..nz], &c_l[..nz], &lam_u[..nz], &lam_l[..nz], &inv_tu[..nz], &inv_tl[..nz]],
+                dz,
+                [&[], &[]],
+                [dt_bu, dt_bl, dlam_bu, dlam_bl],
+            );
+            // General rows: every slice from row nz on, all of length m - nz.
+            side_steps::<true>(
+                [&mu[nz..], &ml[nz..], &r_tu[nz..], &r_tl[nz..], &c_u[nz..], &c_l[nz..], &lam_u[nz..], &lam_l[nz..], &inv_tu[nz..], &inv_tl[nz..]],
+                &rowv[nz..m],
+                [ds_u, ds_l],
+                [dt_gu, dt_gl, dlam_gu, dlam_gl],
+            );
+        });
     }
 
     /// One step of iterative refinement: the stationarity rows of the (uncondensed) Newton
