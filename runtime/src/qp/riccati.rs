@@ -12,6 +12,7 @@
 //! Cost O(N (nx + nu)^3).
 
 use crate::linalg as la;
+use crate::math;
 use crate::mem::Arena;
 
 /// The Riccati recursion's own memory for one stage: the condensed system it is given
@@ -173,7 +174,7 @@ fn factor_stage<const FIXED: bool>(nx: usize, nu: usize, k: usize, ab: &[f64], s
     copy_block(&s.hc[..nz * nz], nz, nx, nx, nu, nu, s.lr);
     let chol = |n: usize, a: &mut [f64]| if FIXED { la::cholesky_k(n, &mut a[..n * n]) } else { la::cholesky(n, a) };
     if let Some(eps) = reduced {
-        if factor_shifted(s, eps)? {
+        if factor_shifted::<FIXED>(nu, s, eps)? {
             shifted = true;
         }
     } else if chol(nu, s.lr).is_err() {
@@ -224,15 +225,24 @@ fn copy_block(src: &[f64], ld: usize, r0: usize, c0: usize, r: usize, c: usize, 
 
 /// Cholesky of the input block copied into `lr`, shifted by the smallest `eps 4^j` that makes
 /// it positive definite with pivots `d_i >= eps`; `Ok(true)` if a shift was needed, `Err` if
-/// none of them works (non-finite data).
-fn factor_shifted(s: &mut LqStage<'_>, eps: f64) -> Result<bool, ()> {
-    let (nx, nu, nz) = (s.nx, s.nu, s.nz);
+/// none of them works (non-finite data). `FIXED`: `nu` is a sized copy's constant.
+#[inline(always)]
+fn factor_shifted<const FIXED: bool>(nu: usize, s: &mut LqStage<'_>, eps: f64) -> Result<bool, ()> {
     // pivots of the factor are sqrt(d_i)
-    let pivot_floor = libm::sqrt(eps);
+    let pivot_floor = math::sqrt(eps);
     let good = |lr: &[f64]| (0..nu).all(|i| lr[i + i * nu] >= pivot_floor);
-    if la::cholesky(nu, s.lr).is_ok() && good(s.lr) {
+    let first = if FIXED { la::cholesky_k(nu, &mut s.lr[..nu * nu]) } else { la::cholesky(nu, s.lr) };
+    if first.is_ok() && good(s.lr) {
         return Ok(false);
     }
+    factor_shifted_retry(s, eps, pivot_floor)
+}
+
+/// The shifted attempts of [`factor_shifted`] (rare: kept out of line).
+#[inline(never)]
+fn factor_shifted_retry(s: &mut LqStage<'_>, eps: f64, pivot_floor: f64) -> Result<bool, ()> {
+    let (nx, nu, nz) = (s.nx, s.nu, s.nz);
+    let good = |lr: &[f64]| (0..nu).all(|i| lr[i + i * nu] >= pivot_floor);
     let mut shift = eps;
     for _ in 0..MAX_SHIFTS {
         for j in 0..nu {
