@@ -10,6 +10,8 @@ Commands
     solve one snapshot with the IPOPT reference (see :mod:`codegen.ipopt`).
 ``ipopt-replay --model models/X.py --input in.json --output out.json``
     replay a closed-loop sequence of snapshots with warm starts.
+``hpipm-qp --input qps.json --output out.json``
+    solve structured QPs with CasADi's HPIPM (the QP solver's reference, :mod:`codegen.hpipm`).
 
 Exit status: 0 success; 1 the model raised a Python exception, or bad command input;
 2 the model is invalid (every problem is printed as ``<file>:<line>: error: <message>``).
@@ -71,6 +73,18 @@ def _cmd_ipopt(args, replay: bool) -> int:
     return 0
 
 
+def _cmd_hpipm(args) -> int:
+    # Imported here, as ipopt.py: not a generation input.
+    from . import hpipm
+
+    try:
+        hpipm.run_cli(args.input, args.output)
+    except hpipm.InputError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m codegen", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -86,6 +100,9 @@ def main(argv=None) -> int:
         s.add_argument("--model", required=True)
         s.add_argument("--input", required=True)
         s.add_argument("--output", required=True)
+    h = sub.add_parser("hpipm-qp", help="solve structured QPs with HPIPM (QP reference)")
+    h.add_argument("--input", required=True)
+    h.add_argument("--output", required=True)
     args = parser.parse_args(argv)
     if ca.__version__ != CASADI_VERSION:
         print(f"warning: casadi {ca.__version__} found, the toolchain is pinned to {CASADI_VERSION}",
@@ -95,6 +112,8 @@ def main(argv=None) -> int:
             return _cmd_check(args)
         if args.command == "generate":
             return _cmd_generate(args)
+        if args.command == "hpipm-qp":
+            return _cmd_hpipm(args)
         return _cmd_ipopt(args, replay=args.command == "ipopt-replay")
     except ModelError as err:
         print(err.render(), file=sys.stderr)

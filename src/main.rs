@@ -138,6 +138,9 @@ enum Command {
         /// Skip the IPOPT replay.
         #[arg(long)]
         no_ipopt: bool,
+        /// Skip the QP reference (our QP solver and HPIPM on the SQP run's QPs).
+        #[arg(long)]
+        no_hpipm: bool,
         /// `planner`: the suite whose plans are replayed.
         #[arg(long, default_value = "scenarios/paper")]
         suite: PathBuf,
@@ -286,7 +289,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 return Err(format!("the run failed: {d}").into());
             }
         }
-        Command::Bench { name, json, steps, no_ipopt, suite, cpu_slowdown, trace_over_budget } => {
+        Command::Bench { name, json, steps, no_ipopt, no_hpipm, suite, cpu_slowdown, trace_over_budget } => {
             if name == "planner" {
                 let opts = canal_bench::planner_bench::PlannerBenchOptions { suite_dir: suite, compute: compute_model(cpu_slowdown, false)?, trace_over_budget, ..Default::default() };
                 let result = canal_bench::planner_bench::run_planner_bench(&opts)?;
@@ -300,7 +303,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             if name != "canal-bench-v1" && name != "canal_bench_v1" {
                 return Err(format!("unknown benchmark `{name}` (available: canal-bench-v1, planner)").into());
             }
-            let opts = canal_bench::BenchOptions { steps, run_ipopt: !no_ipopt, progress: true, ..Default::default() };
+            let opts = canal_bench::BenchOptions { steps, run_ipopt: !no_ipopt, run_hpipm: !no_hpipm, progress: true, ..Default::default() };
             let result = canal_bench::run_canal_bench(&opts)?;
             print!("{result}");
             if let Some(path) = json {

@@ -37,6 +37,7 @@
 #![deny(missing_docs)]
 
 pub mod planner_bench;
+pub mod qp_reference;
 
 /// The generated `canal_bench_v1` solver (this crate's build script, `models/canal_bench_v1.py`).
 pub mod solvers {
@@ -54,6 +55,7 @@ use std::process::Command;
 use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
+use mpc_runtime::qp::{OcpQp, QpSettings};
 use mpc_runtime::sqp::{OcpProblem, SqpError, SqpMode, SqpReport, SqpSettings, SqpSolver, SqpStatus};
 use mpc_runtime::{KernelError, OcpKernels};
 use serde::{Deserialize, Serialize};
@@ -132,6 +134,8 @@ pub struct BenchOptions {
     pub run_rti: bool,
     /// Replay the SQP run through CasADi+IPOPT (c).
     pub run_ipopt: bool,
+    /// Solve the QPs of the SQP run again with ours and HPIPM ([`qp_reference`]).
+    pub run_hpipm: bool,
     /// Python interpreter with CasADi; `None` searches as the build does (see [`find_python`]).
     pub python: Option<PathBuf>,
     /// Repository root (holds `codegen/` and `models/`); `None` is this crate's source tree.
@@ -152,6 +156,7 @@ impl Default for BenchOptions {
             steps: STEPS,
             run_rti: true,
             run_ipopt: true,
+            run_hpipm: true,
             python: None,
             repo_root: None,
             progress: false,
@@ -205,6 +210,9 @@ pub enum BenchError {
     /// The IPOPT tool failed or wrote something unexpected.
     #[error("IPOPT reference: {0}")]
     Ipopt(String),
+    /// The HPIPM tool failed or wrote something unexpected.
+    #[error("HPIPM reference: {0}")]
+    Hpipm(String),
     /// File I/O.
     #[error("{path}: {source}")]
     Io {
@@ -424,6 +432,9 @@ pub struct StepRecord {
     /// Objective of the returned iterate, evaluated by the kernels (for RTI the report's
     /// objective is that of the linearisation point, before the step).
     pub objective: f64,
+    /// The last QP the solve solved and its settings ([`SqpSolver::qp`]; `None` after a hard
+    /// error), for the QP reference.
+    pub qp: Option<(OcpQp, QpSettings)>,
 }
 
 /// A closed-loop run of one of our solvers.
@@ -466,6 +477,7 @@ pub fn closed_loop(settings: SqpSettings, steps: usize, progress: Option<&str>) 
             (gx.to_vec(), gu.to_vec())
         };
         let solution = (solver.states().to_vec(), solver.inputs().to_vec());
+        let qp = outcome.is_ok().then(|| (solver.qp(), solver.last_qp_settings()));
         let (report, error, applied) = match outcome {
             Ok(rep) => {
                 let mut f = [0.0; cb::NU];
@@ -481,7 +493,7 @@ pub fn closed_loop(settings: SqpSettings, steps: usize, progress: Option<&str>) 
         let objective = trajectory_objective(&mut analysis, &solution.0, &solution.1, &snapshot.params)?;
         z = vessel::rk4_step(&z, &vessel::Input::from_column_slice(&applied), CONTROL_PERIOD);
         plant.push(z);
-        records.push(StepRecord { snapshot, guess, solution, wall_ms, report, error, applied, active, success, objective });
+        records.push(StepRecord { snapshot, guess, solution, wall_ms, report, error, applied, active, success, objective, qp });
         bar.inc(1);
     }
     bar.finish_and_clear();
@@ -1067,6 +1079,8 @@ pub struct BenchResult {
     pub rti_breakdown: Option<RtiBreakdown>,
     /// IPOPT details.
     pub ipopt_details: Option<IpoptPart>,
+    /// Our QP solver and HPIPM on the QPs of (a) ([`qp_reference`]).
+    pub qp_reference: Option<qp_reference::QpReference>,
     /// Settings of (a).
     pub sqp_settings: SqpSettings,
     /// Settings of (b).
@@ -1093,6 +1107,7 @@ pub fn run_canal_bench(opts: &BenchOptions) -> Result<BenchResult, BenchError> {
     let load_start = load_average();
     // find Python first so a missing interpreter fails before minutes of solving
     let mut ipopt_ref = if opts.run_ipopt { Some(IpoptReference::new(opts.python.as_deref(), &opts.root())?) } else { None };
+    let hpipm_python = if opts.run_hpipm { Some(find_python(opts.python.as_deref())?.0) } else { None };
 
     let sqp_run = closed_loop(opts.sqp_settings, opts.steps, opts.progress.then_some("SQP"))?;
     let rti_run = if opts.run_rti { Some(closed_loop(opts.rti_settings, opts.steps, opts.progress.then_some("RTI"))?) } else { None };
@@ -1108,6 +1123,16 @@ pub fn run_canal_bench(opts: &BenchOptions) -> Result<BenchResult, BenchError> {
             let (gx, gu) = &sqp_run.steps[0].guess;
             let sols = reference.replay(&snaps, (gx, gu))?;
             Some(ipopt_part(reference, &sqp_run, &sols)?)
+        }
+    };
+
+    let qp_ref = match hpipm_python {
+        None => None,
+        Some(python) => {
+            if opts.progress {
+                eprintln!("QP reference: our QP solver and HPIPM on the QPs of the SQP run ...");
+            }
+            Some(qp_reference::qp_reference(&python, &opts.root(), &sqp_run, rti_run.as_ref())?)
         }
     };
 
@@ -1142,6 +1167,7 @@ pub fn run_canal_bench(opts: &BenchOptions) -> Result<BenchResult, BenchError> {
         sqp_breakdown,
         rti_breakdown: rti_run.as_ref().map(rti_breakdown),
         ipopt_details,
+        qp_reference: qp_ref,
         sqp_settings: opts.sqp_settings,
         rti_settings: opts.rti_settings,
         machine: Machine {
@@ -1281,6 +1307,28 @@ impl fmt::Display for BenchResult {
         if let Some(p) = &self.ipopt_details {
             let a = &p.agreement;
             writeln!(f, "IPOPT vs SQP: {} both converged, {} same minimum (max state diff < {}), max rel objective diff there {:.2e}; first solve: rel obj diff {:.2e}, max state diff {:.2e}", a.both_converged, a.same_minimum, SAME_MINIMUM_TOL, a.max_rel_objective_diff_same_minimum, a.first_rel_objective_diff, a.first_max_state_diff)?;
+        }
+        if let Some(q) = &self.qp_reference {
+            for (name, set) in &q.sets {
+                let o = &set.ours;
+                writeln!(
+                    f,
+                    "QP reference, {name} ({} QPs, cold, median of {}): ours {:.1} us per IPM iteration ({:.1} marginal + {:.0} per solve), {:.1} iterations, median {:.0} us, {} solved",
+                    set.qps, set.repeats, o.us_per_ipm_iteration, o.marginal_us_per_ipm_iteration, o.per_solve_us, o.iterations_per_qp, o.median_solve_us, o.solved
+                )?;
+                for (mode, h) in &set.hpipm {
+                    let r = set.ratio_ours_over_hpipm_per_ipm_iteration.get(mode).copied().unwrap_or(f64::NAN);
+                    let rm = set.ratio_ours_over_hpipm_median_solve.get(mode).copied().unwrap_or(f64::NAN);
+                    writeln!(
+                        f,
+                        "  HPIPM {mode:<8} {:.1} us per IPM iteration ({:.1} marginal + {:.0} per solve), {:.1} iterations, median {:.0} us, {} solved, same objective {}/{}; ours/HPIPM {r:.2}x per iteration, {rm:.2}x median solve",
+                        h.us_per_ipm_iteration, h.marginal_us_per_ipm_iteration, h.per_solve_us, h.iterations_per_qp, h.median_solve_us, h.solved, h.same_objective, set.qps
+                    )?;
+                }
+            }
+            if let Some(t) = q.hpipm_build.get("blasfeo_target") {
+                writeln!(f, "  (HPIPM of CasADi {}, BLASFEO target {t})", q.hpipm_build.get("casadi_version").map_or("?", String::as_str))?;
+            }
         }
         Ok(())
     }

@@ -5,6 +5,7 @@
 #[path = "../common/mod.rs"]
 mod common;
 
+mod bench_hpipm;
 mod bench_ipopt;
 mod bench_protocol;
 mod codegen_build_loop;
