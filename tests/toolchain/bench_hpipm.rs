@@ -1,0 +1,39 @@
+//! canal-bench-v1's QP reference: our QP solver and HPIPM (CasADi's `libhpipm.so`, driven by
+//! `python -m codegen hpipm-qp`) on the QPs of the bench's closed loops. Checks that HPIPM
+//! solves the same QPs (objectives agree QP by QP) and that the figures are measured; the
+//! figures themselves are reported by the bench, never asserted (shared, noisy machines).
+//! Needs a Python with CasADi, found as the build finds it.
+
+use canal_bench::qp_reference::HPIPM_MODES;
+use canal_bench::{run_canal_bench, BenchOptions};
+
+#[test]
+fn hpipm_solves_the_qps_of_the_closed_loops_with_our_objectives() {
+    let steps = 30;
+    let opts = BenchOptions { steps, run_ipopt: false, run_hpipm: true, trace: false, ..Default::default() };
+    let result = run_canal_bench(&opts).unwrap_or_else(|e| panic!("{e}"));
+    let reference = result.qp_reference.expect("the bench ran the QP reference");
+    assert_eq!(reference.sets.keys().map(String::as_str).collect::<Vec<_>>(), ["rti", "sqp_last"]);
+    for (name, set) in &reference.sets {
+        assert_eq!(set.qps, steps, "{name}: one QP per successful step");
+        assert_eq!(set.ours.solved, set.qps, "{name}: our solver failed on {:?}", set.ours.failures);
+        assert!(set.ours.us_per_ipm_iteration.is_finite() && set.ours.us_per_ipm_iteration > 0.0);
+        for mode in HPIPM_MODES {
+            let h = set.hpipm.get(mode).unwrap_or_else(|| panic!("{name}: no HPIPM {mode} figures"));
+            eprintln!(
+                "{name} {mode}: HPIPM solved {}/{}, same objective {}, {:.1} us/iteration ({:.1} it) vs ours {:.1} ({:.1} it)",
+                h.solved, set.qps, h.same_objective, h.us_per_ipm_iteration, h.iterations_per_qp, set.ours.us_per_ipm_iteration, set.ours.iterations_per_qp
+            );
+            // The first RTI QPs include one whose reduced Hessian is indefinite (the exact
+            // Hessian of a step far from the solution): our solver convexifies it (reduced-Hessian
+            // regularisation), HPIPM's classic Riccati recursion does not, so they may differ
+            // there. Every other QP must give the same objective: the same QP was solved.
+            let allowed = if name == "rti" { 1 } else { 0 };
+            assert!(h.solved + allowed >= set.qps, "{name} {mode}: HPIPM failed on {:?}", h.failures);
+            assert!(h.same_objective + allowed >= set.qps, "{name} {mode}: objectives agree on {}/{} QPs only", h.same_objective, set.qps);
+            assert!(h.us_per_ipm_iteration.is_finite() && h.us_per_ipm_iteration > 0.0);
+            assert!(set.ratio_ours_over_hpipm_per_ipm_iteration[mode].is_finite());
+        }
+    }
+    assert!(!reference.hpipm_build["blasfeo_target"].is_empty());
+}
