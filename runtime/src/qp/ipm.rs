@@ -38,6 +38,14 @@ use core::fmt;
 const TAU: f64 = 0.995;
 /// Initial value of slacks and multipliers on a cold start.
 const INIT_INTERIOR: f64 = 1.0;
+/// Product `t lam` of every side on a cold start: each side starts centred, `lam =
+/// COLD_PRODUCT / t` (HPIPM initialises its multipliers as `mu0 / t` too). With `lam =
+/// INIT_INTERIOR` instead, a side far from its bound started with a product as large as its
+/// distance, and the iteration spent its first steps centring. Measured on canal-bench-v1's QP
+/// reference (200 RTI QPs and 200 final SQP QPs, cold): 17.1 -> 11.5 and 18.2 -> 12.0
+/// interior-point iterations per QP, all solved; products of 0.1 gave 10.6 / 11.1, of 0.01
+/// and 0.001 a failed QP.
+const COLD_PRODUCT: f64 = 1.0;
 /// Floor applied to the slacks of a warm start (and to the soft slacks and their multipliers).
 const WARM_FLOOR: f64 = 1e-2;
 /// In a solve that continues from the previous one (`warm_duals`, set by the SQP) the warm
@@ -968,7 +976,9 @@ impl<'a> QpSolverIn<'a> {
     }
 
     /// Cold start: inputs at zero (moved inside finite boxes), states rolled out through the
-    /// dynamics, slacks and multipliers at `INIT_INTERIOR` or the distance to the bound.
+    /// dynamics, slacks at the distance to the bound floored at `INIT_INTERIOR` and
+    /// multipliers that centre them (`COLD_PRODUCT / t`); soft slacks and their multipliers at
+    /// `INIT_INTERIOR`.
     fn init_cold(&mut self) {
         let nx = self.nx;
         let n = self.st.len() - 1;
@@ -1076,9 +1086,9 @@ impl<'a> QpSolverIn<'a> {
         }
     }
 
-    /// Sets `t` to the distance to the bound floored at `floor`; multipliers to `floor` on a
-    /// cold start (`keep_lam` None), or on a warm start kept and floored at `keep_lam`; masked
-    /// sides get `t = 1`, `lam = 0`.
+    /// Sets `t` to the distance to the bound floored at `floor`; multipliers to
+    /// `COLD_PRODUCT / t` on a cold start (`keep_lam` None: a centred point), or on a warm start
+    /// kept and floored at `keep_lam`; masked sides get `t = 1`, `lam = 0`.
     fn push_inside(&mut self, k: usize, floor: f64, keep_lam: Option<f64>) {
         #[inline(always)]
         fn side(on: f64, dist: f64, floor: f64, keep_lam: Option<f64>, t: &mut f64, lam: &mut f64) {
@@ -1086,7 +1096,7 @@ impl<'a> QpSolverIn<'a> {
                 *t = dist.max(floor);
                 *lam = match keep_lam {
                     Some(f) => lam.max(f),
-                    None => floor,
+                    None => COLD_PRODUCT / *t,
                 };
             } else {
                 *t = 1.0;
