@@ -975,7 +975,7 @@ impl<'a> QpSolverIn<'a> {
         self.crossed = crossed;
     }
 
-    /// Cold start: inputs at zero (moved inside finite boxes), states rolled out through the
+    /// Cold start: inputs at zero (projected onto finite boxes), states rolled out through the
     /// dynamics, slacks at the distance to the bound floored at `INIT_INTERIOR` and
     /// multipliers that centre them (`COLD_PRODUCT / t`); soft slacks and their multipliers at
     /// `INIT_INTERIOR`.
@@ -987,14 +987,21 @@ impl<'a> QpSolverIn<'a> {
             {
                 let w = &mut self.st[k];
                 let nz = w.nz;
+                // Zero projected onto the box, not its midpoint: an SQP's QP is in step form,
+                // where zero is the linearisation point and the midpoint of a box is a large
+                // step that the rollout below carries through every stage (on canal-bench-v1
+                // the rolled-out states reached 1e6 and rows were violated by as much).
+                // Measured on the bench's QP reference, cold: 11.5 -> 8.9 iterations per RTI
+                // QP, 12.0 -> 7.0 per final SQP QP.
                 for i in nx..nz {
-                    let (lo_on, hi_on) = (w.side.ml[i] != 0.0, w.side.mu[i] != 0.0);
-                    w.it.z[i] = match (lo_on, hi_on) {
-                        (true, true) => 0.5 * (w.side.lb[i] + w.side.ub[i]),
-                        (true, false) => w.side.lb[i].max(0.0),
-                        (false, true) => w.side.ub[i].min(0.0),
-                        (false, false) => 0.0,
-                    };
+                    let mut u = 0.0f64;
+                    if w.side.ml[i] != 0.0 {
+                        u = u.max(w.side.lb[i]);
+                    }
+                    if w.side.mu[i] != 0.0 {
+                        u = u.min(w.side.ub[i]);
+                    }
+                    w.it.z[i] = u;
                 }
                 w.it.pi.iter_mut().for_each(|v| *v = 0.0);
                 for j in 0..w.ng {
