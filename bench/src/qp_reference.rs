@@ -63,6 +63,8 @@ pub struct QpSolverFigures {
     pub objective_median_rel_diff: f64,
     /// QPs both solved whose objectives agree to [`SAME_OBJECTIVE_TOL`] (same scaling).
     pub same_objective: usize,
+    /// Indices (in the set, step order) of the QPs both solved whose objectives differ.
+    pub differing_qps: Vec<usize>,
 }
 
 /// The comparison on one set of QPs.
@@ -175,6 +177,7 @@ fn figures(rows: &[Row], ours: &[Row]) -> QpSolverFigures {
     let mut times: Vec<f64> = rows.iter().map(|r| r.3).collect();
     let mut diffs: Vec<f64> = rows.iter().zip(ours).filter(|(r, o)| r.0 && o.0).map(|(r, o)| scaled_diff(r.4, o.4)).collect();
     let same = diffs.iter().filter(|d| **d <= SAME_OBJECTIVE_TOL).count();
+    let differing_qps = rows.iter().zip(ours).enumerate().filter(|(_, (r, o))| r.0 && o.0 && scaled_diff(r.4, o.4) > SAME_OBJECTIVE_TOL).map(|(i, _)| i).collect();
     let pts: Vec<(f64, f64)> = rows.iter().filter(|r| r.0).map(|r| (r.2 as f64, r.3)).collect();
     let (per_solve_us, marginal_us_per_ipm_iteration) = fit_line(&pts);
     QpSolverFigures {
@@ -188,6 +191,7 @@ fn figures(rows: &[Row], ours: &[Row]) -> QpSolverFigures {
         objective_max_rel_diff: diffs.iter().copied().fold(0.0, f64::max),
         objective_median_rel_diff: median(&mut diffs),
         same_objective: same,
+        differing_qps,
     }
 }
 
