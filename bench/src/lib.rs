@@ -1321,8 +1321,8 @@ impl fmt::Display for BenchResult {
                     let rm = set.ratio_ours_over_hpipm_median_solve.get(mode).copied().unwrap_or(f64::NAN);
                     writeln!(
                         f,
-                        "  HPIPM {mode:<8} {:.1} us per IPM iteration ({:.1} marginal + {:.0} per solve), {:.1} iterations, median {:.0} us, {} solved, same objective {}/{}; ours/HPIPM {r:.2}x per iteration, {rm:.2}x median solve",
-                        h.us_per_ipm_iteration, h.marginal_us_per_ipm_iteration, h.per_solve_us, h.iterations_per_qp, h.median_solve_us, h.solved, h.same_objective, set.qps
+                        "  HPIPM {mode:<8} {:.1} us per IPM iteration ({:.1} marginal + {:.0} per solve), {:.1} iterations, median {:.0} us, {} solved, same objective {}/{} ({} within the duality gap); ours/HPIPM {r:.2}x per iteration, {rm:.2}x median solve",
+                        h.us_per_ipm_iteration, h.marginal_us_per_ipm_iteration, h.per_solve_us, h.iterations_per_qp, h.median_solve_us, h.solved, h.same_objective, set.qps, h.same_within_duality_gap
                     )?;
                 }
             }

@@ -14,8 +14,8 @@
 //! least-squares fit `time = per_solve_us + marginal_us_per_ipm_iteration * iterations` over
 //! the QPs, which separates the cost of one more iteration from the per-solve set-up. The
 //! objectives are compared QP by QP (difference over `max(1, |objective|)`: these QPs are in
-//! step form, their objectives are often 1e-7), which also checks that both solved the same
-//! problem.
+//! step form, their objectives are often 1e-7; and within the duality gap the tolerances
+//! allow), which also checks that both solved the same problem.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -65,6 +65,11 @@ pub struct QpSolverFigures {
     pub same_objective: usize,
     /// Indices (in the set, step order) of the QPs both solved whose objectives differ.
     pub differing_qps: Vec<usize>,
+    /// QPs both solved whose objectives differ by at most [`SAME_OBJECTIVE_TOL`] `max(1, |J|)`
+    /// plus `2 m tol_comp` (`m` the QP's inequality sides): an interior point that meets a
+    /// complementarity tolerance on the *mean* product (ours) or the largest (HPIPM) has a
+    /// duality gap of at most `m tol_comp`, so two correct solves of a convex QP agree to that.
+    pub same_within_duality_gap: usize,
 }
 
 /// The comparison on one set of QPs.
@@ -167,7 +172,27 @@ fn scaled_diff(a: f64, b: f64) -> f64 {
     (a - b).abs() / 1f64.max(a.abs()).max(b.abs())
 }
 
-fn figures(rows: &[Row], ours: &[Row]) -> QpSolverFigures {
+/// `2 m tol_comp` of [`QpSolverFigures::same_within_duality_gap`]: `m` counts the finite sides
+/// of the boxes (states from stage 1, x_0 is fixed) and rows, and one slack bound per finite
+/// side of a soft row.
+fn duality_gap_allowance(qp: &OcpQp, tol_comp: f64) -> f64 {
+    let finite = |v: &[f64]| v.iter().filter(|b| b.is_finite()).count();
+    let mut m = 0;
+    for (k, s) in qp.stages.iter().enumerate() {
+        if k > 0 {
+            m += finite(&s.lbx) + finite(&s.ubx);
+        }
+        m += finite(&s.lbu) + finite(&s.ubu) + finite(&s.lg) + finite(&s.ug);
+        for (j, soft) in s.soft.iter().enumerate() {
+            if soft.is_some() {
+                m += usize::from(s.lg.get(j).is_some_and(|b| b.is_finite())) + usize::from(s.ug.get(j).is_some_and(|b| b.is_finite()));
+            }
+        }
+    }
+    2.0 * m as f64 * tol_comp
+}
+
+fn figures(rows: &[Row], ours: &[Row], gap: &[f64]) -> QpSolverFigures {
     let mut failures = BTreeMap::new();
     for r in rows.iter().filter(|r| !r.0) {
         *failures.entry(r.1.clone()).or_insert(0) += 1;
@@ -178,6 +203,12 @@ fn figures(rows: &[Row], ours: &[Row]) -> QpSolverFigures {
     let mut diffs: Vec<f64> = rows.iter().zip(ours).filter(|(r, o)| r.0 && o.0).map(|(r, o)| scaled_diff(r.4, o.4)).collect();
     let same = diffs.iter().filter(|d| **d <= SAME_OBJECTIVE_TOL).count();
     let differing_qps = rows.iter().zip(ours).enumerate().filter(|(_, (r, o))| r.0 && o.0 && scaled_diff(r.4, o.4) > SAME_OBJECTIVE_TOL).map(|(i, _)| i).collect();
+    let same_within_duality_gap = rows
+        .iter()
+        .zip(ours)
+        .zip(gap)
+        .filter(|((r, o), g)| r.0 && o.0 && (r.4 - o.4).abs() <= SAME_OBJECTIVE_TOL * 1f64.max(r.4.abs()).max(o.4.abs()) + **g)
+        .count();
     let pts: Vec<(f64, f64)> = rows.iter().filter(|r| r.0).map(|r| (r.2 as f64, r.3)).collect();
     let (per_solve_us, marginal_us_per_ipm_iteration) = fit_line(&pts);
     QpSolverFigures {
@@ -192,6 +223,7 @@ fn figures(rows: &[Row], ours: &[Row]) -> QpSolverFigures {
         objective_median_rel_diff: median(&mut diffs),
         same_objective: same,
         differing_qps,
+        same_within_duality_gap,
     }
 }
 
@@ -273,7 +305,8 @@ fn compare_set(python: &Path, repo_root: &Path, qps: &[(OcpQp, QpSettings)]) -> 
     let hp = solve_hpipm(python, repo_root, qps)?;
     let mut hpipm = BTreeMap::new();
     let (mut ratio_iter, mut ratio_median, mut ratio_marginal) = (BTreeMap::new(), BTreeMap::new(), BTreeMap::new());
-    let ours_fig = figures(&ours, &ours);
+    let gap: Vec<f64> = qps.iter().map(|(qp, s)| duality_gap_allowance(qp, s.tol_comp)).collect();
+    let ours_fig = figures(&ours, &ours, &gap);
     for (mode, rows) in &hp.modes {
         if rows.len() != qps.len() {
             return Err(BenchError::Hpipm(format!("mode {mode}: {} results for {} QPs", rows.len(), qps.len())));
@@ -282,7 +315,7 @@ fn compare_set(python: &Path, repo_root: &Path, qps: &[(OcpQp, QpSettings)]) -> 
             .iter()
             .map(|r| (r.status == "SUCCESS", r.status.clone(), r.iterations.max(0) as usize, r.solve_us, r.objective.unwrap_or(f64::NAN)))
             .collect();
-        let fig = figures(&rows, &ours);
+        let fig = figures(&rows, &ours, &gap);
         ratio_iter.insert(mode.clone(), ours_fig.us_per_ipm_iteration / fig.us_per_ipm_iteration);
         ratio_median.insert(mode.clone(), ours_fig.median_solve_us / fig.median_solve_us);
         ratio_marginal.insert(mode.clone(), ours_fig.marginal_us_per_ipm_iteration / fig.marginal_us_per_ipm_iteration);

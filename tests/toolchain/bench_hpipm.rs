@@ -21,16 +21,17 @@ fn hpipm_solves_the_qps_of_the_closed_loops_with_our_objectives() {
         for mode in HPIPM_MODES {
             let h = set.hpipm.get(mode).unwrap_or_else(|| panic!("{name}: no HPIPM {mode} figures"));
             eprintln!(
-                "{name} {mode}: HPIPM solved {}/{}, same objective {}, {:.1} us/iteration ({:.1} it) vs ours {:.1} ({:.1} it)",
-                h.solved, set.qps, h.same_objective, h.us_per_ipm_iteration, h.iterations_per_qp, set.ours.us_per_ipm_iteration, set.ours.iterations_per_qp
+                "{name} {mode}: HPIPM solved {}/{}, same objective {} ({} within the duality gap), {:.1} us/iteration ({:.1} it) vs ours {:.1} ({:.1} it)",
+                h.solved, set.qps, h.same_objective, h.same_within_duality_gap, h.us_per_ipm_iteration, h.iterations_per_qp, set.ours.us_per_ipm_iteration, set.ours.iterations_per_qp
             );
-            // The first RTI QPs include one whose reduced Hessian is indefinite (the exact
-            // Hessian of a step far from the solution): our solver convexifies it (reduced-Hessian
-            // regularisation), HPIPM's classic Riccati recursion does not, so they may differ
-            // there. Every other QP must give the same objective: the same QP was solved.
+            // The second RTI QP is nonconvex (the exact Hessian of a step far from the
+            // solution; reduced-Hessian eigenvalue -0.65): HPIPM's classic Riccati recursion
+            // fails on it, ours convexifies it (reduced-Hessian regularisation). Every QP both
+            // solved must give the same objective within the duality gap the tolerances allow:
+            // the same QP was solved.
             let allowed = if name == "rti" { 1 } else { 0 };
             assert!(h.solved + allowed >= set.qps, "{name} {mode}: HPIPM failed on {:?}", h.failures);
-            assert!(h.same_objective + allowed >= set.qps, "{name} {mode}: objectives agree on {}/{} QPs only", h.same_objective, set.qps);
+            assert_eq!(h.same_within_duality_gap, h.solved, "{name} {mode}: objectives differ at {:?}", h.differing_qps);
             assert!(h.us_per_ipm_iteration.is_finite() && h.us_per_ipm_iteration > 0.0);
             assert!(set.ratio_ours_over_hpipm_per_ipm_iteration[mode].is_finite());
         }
