@@ -321,6 +321,9 @@ def run(data: dict) -> dict:
     for key in ("settings", "qps"):
         if key not in data:
             raise InputError(f"missing key '{key}'")
+    unknown = set(data) - {"settings", "qps", "repeats", "modes"}
+    if unknown:
+        raise InputError(f"unknown key(s) {sorted(unknown)}")
     settings = data["settings"]
     for key in ("tol_stat", "tol_eq", "tol_ineq", "tol_comp", "max_iter"):
         if key not in settings:

@@ -141,6 +141,9 @@ class HpipmReference(unittest.TestCase):
         with self.assertRaises(hpipm.InputError) as err:
             hpipm.run({"settings": SETTINGS, "qps": [qp], "modes": ["FAST"]})
         self.assertIn("FAST", str(err.exception))
+        with self.assertRaises(hpipm.InputError) as err:
+            hpipm.run({"settings": SETTINGS, "qps": [qp], "repeat": 3})
+        self.assertIn("repeat", str(err.exception))
         short = copy.deepcopy(qp)
         short["stages"][1]["g"] = short["stages"][1]["g"][:-1]
         with self.assertRaises(hpipm.InputError) as err:
