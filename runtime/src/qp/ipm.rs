@@ -1405,40 +1405,24 @@ impl<'a> QpSolverIn<'a> {
                 }
             }
             let (it, res, cond, side) = (&w.it, &w.res, &mut w.cond, &w.side);
-            {
-                let (lam_u, lam_l, r_tu, r_tl) = (&it.lam_u[nz..m], &it.lam_l[nz..m], &res.r_tu[nz..m], &res.r_tl[nz..m]);
-                let (c_u, c_l, inv_tu, inv_tl) = (&res.c_u[nz..m], &res.c_l[nz..m], &cond.inv_tu[nz..m], &cond.inv_tl[nz..m]);
-                let (w_u, w_l, q_row) = (&cond.w_u[nz..m], &cond.w_l[nz..m], &mut cond.q_row[nz..m]);
-                let l2 = &side.l2[..ng];
-                let (lam_su, lam_sl, inv_su, inv_sl) = (&it.lam_su[..ng], &it.lam_sl[..ng], &cond.inv_su[..ng], &cond.inv_sl[..ng]);
-                let (r_su, r_sl, c_su, c_sl) = (&res.r_su[..ng], &res.r_sl[..ng], &res.c_su[..ng], &res.c_sl[..ng]);
-                let (rho_u, rho_l, big_q_u, big_q_l) = (&mut cond.rho_u[..ng], &mut cond.rho_l[..ng], &cond.big_q_u[..ng], &cond.big_q_l[..ng]);
-                // Only the soft sides in use (index lists of `load`); upper before lower for
-                // each row as in the flagged loop, and rows do not interact.
-                for &j in &side.on_su[..side.n_on_su] {
-                    // q~ = q - W rho / Q with rho = rho' + q, written as
-                    // (q (l2 + W_s) - W rho') / Q to avoid cancelling two huge terms when W >> W_s.
-                    if let (Some(q), Some(rho)) = (q_row.get_mut(j), rho_u.get_mut(j)) {
-                        let qu = (lam_u[j] * r_tu[j] - c_u[j]) * inv_tu[j];
-                        let ws = lam_su[j] * inv_su[j];
-                        let rho_p = -r_su[j] - c_su[j] * inv_su[j];
-                        *rho = rho_p + qu;
-                        let qt = (qu * (l2[j] + ws) - w_u[j] * rho_p) / big_q_u[j];
-                        *q += qt - qu;
-                    }
-                }
-                for &j in &side.on_sl[..side.n_on_sl] {
-                    if let (Some(q), Some(rho)) = (q_row.get_mut(j), rho_l.get_mut(j)) {
-                        let ql = (lam_l[j] * r_tl[j] - c_l[j]) * inv_tl[j];
-                        let ws = lam_sl[j] * inv_sl[j];
-                        let rho_p = -r_sl[j] - c_sl[j] * inv_sl[j];
-                        *rho = rho_p + ql;
-                        let qt = (ql * (l2[j] + ws) - w_l[j] * rho_p) / big_q_l[j];
-                        // q_row holds q_u - q_l; the lower side enters with a minus sign.
-                        *q -= qt - ql;
-                    }
-                }
-            }
+            // Only the soft sides in use (index lists of `load`); upper before lower for each
+            // row as in the flagged loop, and rows do not interact. `q_row` holds `q_u - q_l`:
+            // the lower side enters with a minus sign.
+            let l2 = &side.l2[..ng];
+            soft_side_rows(
+                &side.on_su[..side.n_on_su],
+                1.0,
+                [&it.lam_u[nz..m], &res.r_tu[nz..m], &res.c_u[nz..m], &cond.inv_tu[nz..m], &cond.w_u[nz..m], &it.lam_su[..ng], &cond.inv_su[..ng], &res.r_su[..ng], &res.c_su[..ng], &cond.big_q_u[..ng], l2],
+                &mut cond.rho_u[..ng],
+                &mut cond.q_row[nz..m],
+            );
+            soft_side_rows(
+                &side.on_sl[..side.n_on_sl],
+                -1.0,
+                [&it.lam_l[nz..m], &res.r_tl[nz..m], &res.c_l[nz..m], &cond.inv_tl[nz..m], &cond.w_l[nz..m], &it.lam_sl[..ng], &cond.inv_sl[..ng], &res.r_sl[..ng], &res.c_sl[..ng], &cond.big_q_l[..ng], l2],
+                &mut cond.rho_l[..ng],
+                &mut cond.q_row[nz..m],
+            );
             let gc = &mut w.lq.gc[..nz];
             for ((g, r), q) in gc.iter_mut().zip(&res.r_z[..nz]).zip(&cond.q_row[..nz]) {
                 *g = r + q;
@@ -1955,6 +1939,27 @@ fn side_weights_k(mu: &[f64], ml: &[f64], t_u: &[f64], t_l: &[f64], lam_u: &[f64
         w_u[i] = lam_u[i] * inv_tu[i];
         w_l[i] = lam_l[i] * inv_tl[i];
         w_row[i] = w_u[i] + w_l[i];
+    }
+}
+
+/// The soft-row terms of one side of [`newton_rhs_stage`](QpSolverIn::newton_rhs_stage) for the
+/// rows in `on`: `rho = rho' + q` and `q_row += sign (q~ - q)` with
+/// `q~ = q - W rho / Q`, written as `(q (l2 + W_s) - W rho') / Q` to avoid cancelling two huge
+/// terms when `W >> W_s`. `input` is `[lam, r_t, c, inv_t, w, lam_s, inv_s, r_s, c_s, big_q, l2]`
+/// of the side (row-indexed, general rows only); `sign` is 1 for the upper side, -1 for the
+/// lower (`q += -x` is `q -= x` exactly).
+#[inline(always)]
+fn soft_side_rows(on: &[usize], sign: f64, input: [&[f64]; 11], rho: &mut [f64], q_row: &mut [f64]) {
+    let [lam, r_t, c, inv_t, w, lam_s, inv_s, r_s, c_s, big_q, l2] = input;
+    for &j in on {
+        if let (Some(q), Some(rho)) = (q_row.get_mut(j), rho.get_mut(j)) {
+            let qs = (lam[j] * r_t[j] - c[j]) * inv_t[j];
+            let ws = lam_s[j] * inv_s[j];
+            let rho_p = -r_s[j] - c_s[j] * inv_s[j];
+            *rho = rho_p + qs;
+            let qt = (qs * (l2[j] + ws) - w[j] * rho_p) / big_q[j];
+            *q += sign * (qt - qs);
+        }
     }
 }
 
