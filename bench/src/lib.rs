@@ -641,32 +641,8 @@ impl IpoptReference {
                 "params": rows(&s.params, cb::NP),
             })).collect::<Vec<_>>(),
         });
-        let dir = scratch_dir()?;
-        let result = (|| {
-            let (inp, outp) = (dir.join("in.json"), dir.join("out.json"));
-            std::fs::write(&inp, input.to_string()).map_err(io_err(&inp))?;
-            let out = Command::new(&self.python)
-                .args(["-m", "codegen", command, "--model", MODEL_FILE, "--input"])
-                .arg(&inp)
-                .arg("--output")
-                .arg(&outp)
-                .current_dir(&self.repo_root)
-                .env("PYTHONDONTWRITEBYTECODE", "1")
-                .output()
-                .map_err(|e| BenchError::Ipopt(format!("cannot start {}: {e}", self.python.display())))?;
-            if !out.status.success() {
-                return Err(BenchError::Ipopt(format!(
-                    "`{} -m codegen {command}` failed ({}): {}",
-                    self.python.display(),
-                    out.status,
-                    String::from_utf8_lossy(&out.stderr).trim()
-                )));
-            }
-            let text = std::fs::read_to_string(&outp).map_err(io_err(&outp))?;
-            serde_json::from_str::<IpoptOutput>(&text).map_err(|e| BenchError::Ipopt(format!("{}: {e}", outp.display())))
-        })();
-        let _ = std::fs::remove_dir_all(&dir);
-        let parsed = result?;
+        let text = run_codegen_tool(&self.python, &self.repo_root, &[command, "--model", MODEL_FILE], &input, BenchError::Ipopt)?;
+        let parsed = serde_json::from_str::<IpoptOutput>(&text).map_err(|e| BenchError::Ipopt(format!("`{command}` output: {e}")))?;
         if parsed.snapshots.len() != snapshots.len() {
             return Err(BenchError::Ipopt(format!("{} solutions for {} snapshots", parsed.snapshots.len(), snapshots.len())));
         }
@@ -679,6 +655,34 @@ impl IpoptReference {
         self.settings = parsed.settings;
         Ok(parsed.snapshots)
     }
+}
+
+/// Runs `python -m codegen <args> --input IN --output OUT` from `repo_root` on `input` (written
+/// as JSON to a scratch directory, removed afterwards) and returns what the tool wrote to OUT;
+/// `tool_err` wraps a failure to start, a failed run (with its stderr) or a missing output.
+fn run_codegen_tool(python: &Path, repo_root: &Path, args: &[&str], input: &serde_json::Value, tool_err: fn(String) -> BenchError) -> Result<String, BenchError> {
+    let dir = scratch_dir()?;
+    let result = (|| {
+        let (inp, outp) = (dir.join("in.json"), dir.join("out.json"));
+        std::fs::write(&inp, input.to_string()).map_err(io_err(&inp))?;
+        let out = Command::new(python)
+            .args(["-m", "codegen"])
+            .args(args)
+            .arg("--input")
+            .arg(&inp)
+            .arg("--output")
+            .arg(&outp)
+            .current_dir(repo_root)
+            .env("PYTHONDONTWRITEBYTECODE", "1")
+            .output()
+            .map_err(|e| tool_err(format!("cannot start {}: {e}", python.display())))?;
+        if !out.status.success() {
+            return Err(tool_err(format!("`{} -m codegen {}` failed ({}): {}", python.display(), args.join(" "), out.status, String::from_utf8_lossy(&out.stderr).trim())));
+        }
+        std::fs::read_to_string(&outp).map_err(io_err(&outp))
+    })();
+    let _ = std::fs::remove_dir_all(&dir);
+    result
 }
 
 fn scratch_dir() -> Result<PathBuf, BenchError> {
@@ -1107,7 +1111,12 @@ pub fn run_canal_bench(opts: &BenchOptions) -> Result<BenchResult, BenchError> {
     let load_start = load_average();
     // find Python first so a missing interpreter fails before minutes of solving
     let mut ipopt_ref = if opts.run_ipopt { Some(IpoptReference::new(opts.python.as_deref(), &opts.root())?) } else { None };
-    let hpipm_python = if opts.run_hpipm { Some(find_python(opts.python.as_deref())?.0) } else { None };
+    // the interpreter the IPOPT reference found, else the same search
+    let hpipm_python = match (opts.run_hpipm, &ipopt_ref) {
+        (false, _) => None,
+        (true, Some(r)) => Some(r.python.clone()),
+        (true, None) => Some(find_python(opts.python.as_deref())?.0),
+    };
 
     let sqp_run = closed_loop(opts.sqp_settings, opts.steps, opts.progress.then_some("SQP"))?;
     let rti_run = if opts.run_rti { Some(closed_loop(opts.rti_settings, opts.steps, opts.progress.then_some("RTI"))?) } else { None };

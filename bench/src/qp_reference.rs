@@ -19,15 +19,15 @@
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::Command;
 use std::time::Instant;
 
 use mpc_runtime::qp::{OcpQp, QpSettings, QpSolution, QpSolver, QpStatus};
+use canal_sim::stats::{linear_fit, median};
 use mpc_runtime::OcpKernels;
 use serde::{Deserialize, Serialize};
 
 use crate::solvers::canal_bench_v1::Kernels;
-use crate::{io_err, scratch_dir, BenchError, ClosedLoop};
+use crate::{run_codegen_tool, BenchError, ClosedLoop};
 
 /// Timed solves per QP (the median is kept).
 pub const REPEATS: usize = 5;
@@ -138,34 +138,8 @@ fn qp_json(qp: &OcpQp) -> serde_json::Value {
     })
 }
 
-fn median(v: &mut [f64]) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
 /// One solver's rows: (solved, status, iterations, median time [µs], objective).
 type Row = (bool, String, usize, f64, f64);
-
-/// Least-squares line `y = a + b x`: `(a, b)` (NaN when x does not vary).
-fn fit_line(pts: &[(f64, f64)]) -> (f64, f64) {
-    let n = pts.len() as f64;
-    let (mx, my) = (pts.iter().map(|p| p.0).sum::<f64>() / n, pts.iter().map(|p| p.1).sum::<f64>() / n);
-    let sxx: f64 = pts.iter().map(|p| (p.0 - mx) * (p.0 - mx)).sum();
-    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    if sxx <= 0.0 {
-        return (f64::NAN, f64::NAN);
-    }
-    let b = sxy / sxx;
-    (my - b * mx, b)
-}
 
 /// `|a - b| / max(1, |a|, |b|)`.
 fn scaled_diff(a: f64, b: f64) -> f64 {
@@ -199,8 +173,8 @@ fn figures(rows: &[Row], ours: &[Row], gap: &[f64]) -> QpSolverFigures {
     }
     let iters: usize = rows.iter().map(|r| r.2).sum();
     let total_us: f64 = rows.iter().map(|r| r.3).sum();
-    let mut times: Vec<f64> = rows.iter().map(|r| r.3).collect();
-    let mut diffs: Vec<f64> = rows.iter().zip(ours).filter(|(r, o)| r.0 && o.0).map(|(r, o)| scaled_diff(r.4, o.4)).collect();
+    let times: Vec<f64> = rows.iter().map(|r| r.3).collect();
+    let diffs: Vec<f64> = rows.iter().zip(ours).filter(|(r, o)| r.0 && o.0).map(|(r, o)| scaled_diff(r.4, o.4)).collect();
     let same = diffs.iter().filter(|d| **d <= SAME_OBJECTIVE_TOL).count();
     let differing_qps = rows.iter().zip(ours).enumerate().filter(|(_, (r, o))| r.0 && o.0 && scaled_diff(r.4, o.4) > SAME_OBJECTIVE_TOL).map(|(i, _)| i).collect();
     let same_within_duality_gap = rows
@@ -210,7 +184,7 @@ fn figures(rows: &[Row], ours: &[Row], gap: &[f64]) -> QpSolverFigures {
         .filter(|((r, o), g)| r.0 && o.0 && (r.4 - o.4).abs() <= SAME_OBJECTIVE_TOL * 1f64.max(r.4.abs()).max(o.4.abs()) + **g)
         .count();
     let pts: Vec<(f64, f64)> = rows.iter().filter(|r| r.0).map(|r| (r.2 as f64, r.3)).collect();
-    let (per_solve_us, marginal_us_per_ipm_iteration) = fit_line(&pts);
+    let (per_solve_us, marginal_us_per_ipm_iteration) = linear_fit(&pts);
     QpSolverFigures {
         marginal_us_per_ipm_iteration,
         per_solve_us,
@@ -218,9 +192,9 @@ fn figures(rows: &[Row], ours: &[Row], gap: &[f64]) -> QpSolverFigures {
         failures,
         iterations_per_qp: iters as f64 / rows.len().max(1) as f64,
         us_per_ipm_iteration: total_us / iters.max(1) as f64,
-        median_solve_us: median(&mut times),
+        median_solve_us: median(&times),
         objective_max_rel_diff: diffs.iter().copied().fold(0.0, f64::max),
-        objective_median_rel_diff: median(&mut diffs),
+        objective_median_rel_diff: median(&diffs),
         same_objective: same,
         differing_qps,
         same_within_duality_gap,
@@ -252,8 +226,8 @@ fn solve_ours(qps: &[(OcpQp, QpSettings)]) -> Result<Vec<Row>, BenchError> {
             last = Some(rep);
         }
         let row = match last {
-            Some(Ok(rep)) => (rep.status == QpStatus::Solved, format!("{:?}", rep.status), rep.iterations, median(&mut times), rep.objective),
-            Some(Err(e)) => (false, format!("error: {e}"), 0, median(&mut times), f64::NAN),
+            Some(Ok(rep)) => (rep.status == QpStatus::Solved, format!("{:?}", rep.status), rep.iterations, median(&times), rep.objective),
+            Some(Err(e)) => (false, format!("error: {e}"), 0, median(&times), f64::NAN),
             None => (false, "not run".into(), 0, 0.0, f64::NAN),
         };
         rows.push(row);
@@ -276,27 +250,8 @@ fn solve_hpipm(python: &Path, repo_root: &Path, qps: &[(OcpQp, QpSettings)]) -> 
         "modes": HPIPM_MODES,
         "qps": qps.iter().map(|q| qp_json(&q.0)).collect::<Vec<_>>(),
     });
-    let dir = scratch_dir()?;
-    let result = (|| {
-        let (inp, outp) = (dir.join("qps.json"), dir.join("hpipm.json"));
-        std::fs::write(&inp, input.to_string()).map_err(io_err(&inp))?;
-        let out = Command::new(python)
-            .args(["-m", "codegen", "hpipm-qp", "--input"])
-            .arg(&inp)
-            .arg("--output")
-            .arg(&outp)
-            .current_dir(repo_root)
-            .env("PYTHONDONTWRITEBYTECODE", "1")
-            .output()
-            .map_err(|e| BenchError::Hpipm(format!("cannot start {}: {e}", python.display())))?;
-        if !out.status.success() {
-            return Err(BenchError::Hpipm(format!("`{} -m codegen hpipm-qp` failed ({}): {}", python.display(), out.status, String::from_utf8_lossy(&out.stderr).trim())));
-        }
-        let text = std::fs::read_to_string(&outp).map_err(io_err(&outp))?;
-        serde_json::from_str::<HpipmOutput>(&text).map_err(|e| BenchError::Hpipm(format!("{}: {e}", outp.display())))
-    })();
-    let _ = std::fs::remove_dir_all(&dir);
-    result
+    let text = run_codegen_tool(python, repo_root, &["hpipm-qp"], &input, BenchError::Hpipm)?;
+    serde_json::from_str::<HpipmOutput>(&text).map_err(|e| BenchError::Hpipm(format!("`hpipm-qp` output: {e}")))
 }
 
 /// The comparison on one set of QPs.
