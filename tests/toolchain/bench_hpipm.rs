@@ -18,6 +18,9 @@ fn hpipm_solves_the_qps_of_the_closed_loops_with_our_objectives() {
         assert_eq!(set.qps, steps, "{name}: one QP per successful step");
         assert_eq!(set.ours.solved, set.qps, "{name}: our solver failed on {:?}", set.ours.failures);
         assert!(set.ours.us_per_ipm_iteration.is_finite() && set.ours.us_per_ipm_iteration > 0.0);
+        // Iteration counts are deterministic: the centred cold start with inputs at zero takes
+        // 5.3 per QP on both sets here, the earlier one (unit multipliers, box midpoints) 7.7 / 8.1.
+        assert!(set.ours.iterations_per_qp <= 6.5, "{name}: {} cold iterations per QP", set.ours.iterations_per_qp);
         for mode in HPIPM_MODES {
             let h = set.hpipm.get(mode).unwrap_or_else(|| panic!("{name}: no HPIPM {mode} figures"));
             eprintln!(

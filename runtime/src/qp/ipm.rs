@@ -2156,6 +2156,61 @@ mod tests {
     /// of a small QP with active bounds, a soft row and a hard row, with a threshold that makes
     /// every pass solve.
     #[test]
+    fn cold_start_is_centred_with_inputs_at_zero_projected_onto_their_boxes() {
+        // Two inputs: a box around zero that is not centred on it, and one that excludes zero;
+        // a hard row with one finite side, a soft row with two; x0 away from the bounds.
+        let mut qp = OcpQp::zeros(2, 2, &[2, 2, 2]);
+        let n = qp.horizon();
+        for (k, s) in qp.stages.iter_mut().enumerate() {
+            let nz = if k < n { 4 } else { 2 };
+            s.h = (0..nz * nz).map(|i| if i % (nz + 1) == 0 { 1.0 } else { 0.0 }).collect();
+            if k < n {
+                s.a = std::vec![1.0, 0.0, 0.1, 1.0];
+                s.b = std::vec![0.005, 0.1, 0.0, 0.05];
+                s.lbu = std::vec![-1.0, 0.5];
+                s.ubu = std::vec![3.0, 2.0];
+            }
+            s.lbx = std::vec![-5.0, f64::NEG_INFINITY];
+            s.ubx = std::vec![5.0, 4.0];
+            s.c = std::vec![1.0, 0.5, 0.5, -1.0];
+            s.lg = std::vec![f64::NEG_INFINITY, -2.0];
+            s.ug = std::vec![0.9, 2.0];
+            s.soft = std::vec![None, Some(crate::SoftPenalty { l1: 5.0, l2: 1.0 })];
+        }
+        qp.x0 = std::vec![1.0, -0.5];
+        let mut solver = QpSolverIn::new(&qp, QpSettings::default()).unwrap();
+        for (s, w) in qp.stages.iter().zip(solver.st.iter_mut()) {
+            w.qp.load(s);
+        }
+        solver.x0.copy_from_slice(&qp.x0);
+        solver.load::<0, 0, 0>();
+        solver.init_cold();
+        let mut sides = 0;
+        for (k, w) in solver.st.iter().enumerate() {
+            if k < n {
+                // zero projected onto [-1, 3] and onto [0.5, 2] (the midpoints are 1 and 1.25)
+                assert_eq!(&w.it.z[2..4], &[0.0, 0.5], "stage {k}: inputs");
+            }
+            for i in 0..w.m {
+                for (on, t, lam) in [(w.side.mu[i], w.it.t_u[i], w.it.lam_u[i]), (w.side.ml[i], w.it.t_l[i], w.it.lam_l[i])] {
+                    if on != 0.0 {
+                        assert!(t >= INIT_INTERIOR, "stage {k} side {i}: slack {t} below the floor");
+                        assert!((t * lam - COLD_PRODUCT).abs() <= 4.0 * f64::EPSILON, "stage {k} side {i}: product {} not centred", t * lam);
+                        sides += 1;
+                    } else {
+                        assert_eq!(lam, 0.0, "stage {k} side {i}: a masked side has a multiplier");
+                    }
+                }
+            }
+        }
+        // the slacks of the distant sides are their distances, not the floor: the products
+        // are equal although the slacks are not
+        assert!(sides > 10);
+        let t_far = solver.st[1].it.t_u[0];
+        assert!(t_far > 2.0 * INIT_INTERIOR, "x upper bound 5 from x = {}: slack {t_far}", solver.st[1].it.z[0]);
+    }
+
+    #[test]
     fn refinement_leaves_the_residuals_of_the_iterate_in_place() {
         // Double integrator, N = 4, |u| <= 0.4, a soft and a hard row on the state, x0 = (1, 0).
         let mut qp = OcpQp::zeros(2, 1, &[1, 1, 1, 1, 1]);
