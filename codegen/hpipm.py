@@ -42,6 +42,8 @@ from typing import Dict, List, Optional
 import casadi as ca
 import numpy as np
 
+from .reference_io import InputError, read_json_object
+
 # HPIPM's `enum hpipm_mode`.
 MODES = {"SPEED_ABS": 0, "SPEED": 1, "BALANCE": 2, "ROBUST": 3}
 # HPIPM's `enum hpipm_status`.
@@ -51,8 +53,6 @@ STATUS = {0: "SUCCESS", 1: "MAX_ITER", 2: "MIN_STEP", 3: "NAN_SOL", 4: "INCONS_E
 RIC_ALG = 0
 
 
-class InputError(Exception):
-    """Bad JSON input (the message names the field)."""
 
 
 def library_dir() -> str:
@@ -373,11 +373,7 @@ def run(data: dict) -> dict:
 
 def run_cli(input_path: str, output_path: str) -> None:
     """``python -m codegen hpipm-qp --input F --output G``."""
-    try:
-        with open(input_path) as fh:
-            data = json.load(fh)
-    except (OSError, json.JSONDecodeError) as err:
-        raise InputError(f"{input_path}: {err}") from err
+    data = read_json_object(input_path)
     try:
         result = run(data)
     except InputError as err:

@@ -28,6 +28,7 @@ import casadi as ca
 import numpy as np
 
 from .ocp import Ocp
+from .reference_io import InputError, read_json_object
 
 TOL = 1e-6
 MAX_ITER = 100
@@ -56,8 +57,6 @@ WARM_OPTIONS = {
 }
 
 
-class InputError(Exception):
-    """Bad JSON input (the message names the file and the field)."""
 
 
 class IpoptOcp:
@@ -246,15 +245,7 @@ def _matrix(value, rows: int, cols: int, where: str) -> np.ndarray:
 
 def read_input(path: str, prob: IpoptOcp, replay: bool):
     """Parse ``in.json``; returns (snapshots [(x0, params)], control_period, init or None)."""
-    try:
-        with open(path) as fh:
-            data = json.load(fh)
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}:{exc.lineno}: invalid JSON: {exc.msg}") from None
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: top level must be an object")
+    data = read_json_object(path)
     if "snapshots" in data:
         snaps = data["snapshots"]
         if not isinstance(snaps, list) or not snaps:
