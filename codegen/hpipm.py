@@ -95,7 +95,7 @@ class Hpipm:
         for side in ("lbx", "ubx", "lbu", "ubu", "lg", "ug"):
             f = getattr(L, f"d_ocp_qp_set_{side}_mask")
             f.argtypes = [C.c_int, D, P]
-        for name in ("iter_max", "warm_start", "pred_corr", "ric_alg"):
+        for name in ("iter_max", "warm_start", "ric_alg"):
             getattr(L, f"d_ocp_qp_ipm_arg_set_{name}").argtypes = [I, P]
         for name in ("tol_stat", "tol_eq", "tol_ineq", "tol_comp"):
             getattr(L, f"d_ocp_qp_ipm_arg_set_{name}").argtypes = [D, P]
@@ -135,17 +135,18 @@ def _num(v, what: str) -> float:
     return float(v)
 
 
-def _vec(stage: dict, key: str, n: int, k: int, inf: Optional[float] = None) -> np.ndarray:
+def _vec(stage: dict, key: str, n: int, where: str, inf: Optional[float] = None) -> np.ndarray:
+    """`stage[key]`, `n` numbers; `null` is `inf` where given (a bound), else an error."""
     if key not in stage:
-        raise InputError(f"qps[..].stages[{k}]: missing key '{key}'")
+        raise InputError(f"{where}: missing key '{key}'")
     vals = stage[key]
     if not isinstance(vals, list) or len(vals) != n:
-        raise InputError(f"qps[..].stages[{k}].{key}: expected {n} numbers")
-    out = np.array([_num(v, f"stages[{k}].{key}") for v in vals], dtype=float)
+        raise InputError(f"{where}.{key}: expected {n} numbers")
+    out = np.array([_num(v, f"{where}.{key}") for v in vals], dtype=float)
     if inf is not None:
         out[np.isnan(out)] = inf
     elif np.isnan(out).any():
-        raise InputError(f"qps[..].stages[{k}].{key}: null or NaN entry")
+        raise InputError(f"{where}.{key}: null or NaN entry")
     return out
 
 
@@ -165,14 +166,13 @@ class HpipmQp:
         nxs = [0] + [nx] * n  # x_0 eliminated
         nus = [s[0] for s in shape]
         ngs = [s[1] for s in shape]
-        self.nbx = nxs[:]  # every state boxed (infinite sides masked)
-        self.nbu = nus[:]
         nsg = [len(s[2]) for s in shape]
         zeros = [0] * (n + 1)
         self.dim_mem = _buffer(L.d_ocp_qp_dim_memsize(n))
         self.dim = _buffer(L.d_ocp_qp_dim_strsize())
         L.d_ocp_qp_dim_create(n, self.dim, self.dim_mem)
-        self._ints = [ia(nxs), ia(nus), ia(self.nbx), ia(self.nbu), ia(ngs), ia(zeros), ia(zeros), ia(nsg)]
+        # every state (from stage 1) and input is boxed, infinite sides masked: nbx = nx, nbu = nu
+        self._ints = [ia(nxs), ia(nus), ia(nxs), ia(nus), ia(ngs), ia(zeros), ia(zeros), ia(nsg)]
         L.d_ocp_qp_dim_set_all(*self._ints, self.dim)
         self.qp = _buffer(L.d_ocp_qp_strsize())
         self.qp_mem = _buffer(L.d_ocp_qp_memsize(self.dim))
@@ -194,10 +194,11 @@ class HpipmQp:
         self.ws_mem = _buffer(L.d_ocp_qp_ipm_ws_memsize(self.dim, self.arg))
         L.d_ocp_qp_ipm_ws_create(self.dim, self.arg, self.ws, self.ws_mem)
 
-    def set_data(self, qp: dict) -> float:
-        """Writes `qp` into HPIPM's QP; returns the objective's constant part (from `x_0`)."""
+    def set_data(self, qp: dict, i: int) -> float:
+        """Writes `qp` (`qps[i]`) into HPIPM's QP; returns the objective's constant part (from
+        `x_0`)."""
         nx, n = self.nx, self.n
-        x0 = np.array([_num(v, "x0") for v in qp["x0"]], dtype=float)
+        x0 = np.array([_num(v, f"qps[{i}].x0") for v in qp["x0"]], dtype=float)
         keep: list = []  # keeps every array alive until the solve
 
         def dp(arr: np.ndarray):
@@ -216,24 +217,25 @@ class HpipmQp:
         masks = []
         const = 0.0
         for k, st in enumerate(qp["stages"]):
+            where = f"qps[{i}].stages[{k}]"
             unknown = set(st) - STAGE_KEYS
             if unknown:
-                raise InputError(f"qps[..].stages[{k}]: unknown key(s) {sorted(unknown)}")
+                raise InputError(f"{where}: unknown key(s) {sorted(unknown)}")
             nu, ng, soft_rows = self.shape[k]
             nz = nx + nu
             term = k == n
             nxd = 0 if term else nx
-            H = _vec(st, "h", nz * nz, k).reshape((nz, nz), order="F")
-            g = _vec(st, "g", nz, k)
-            A = _vec(st, "a", nxd * nx, k).reshape((nxd, nx), order="F")
-            B = _vec(st, "b", nxd * nu, k).reshape((nxd, nu), order="F")
-            bv = _vec(st, "bvec", nxd, k)
-            Cm = _vec(st, "c", ng * nx, k).reshape((ng, nx), order="F")
-            Dm = _vec(st, "d", ng * nu, k).reshape((ng, nu), order="F")
-            lg = _vec(st, "lg", ng, k, -math.inf)
-            ug = _vec(st, "ug", ng, k, math.inf)
-            lbx, ubx = _vec(st, "lbx", nx, k, -math.inf), _vec(st, "ubx", nx, k, math.inf)
-            lbu, ubu = _vec(st, "lbu", nu, k, -math.inf), _vec(st, "ubu", nu, k, math.inf)
+            H = _vec(st, "h", nz * nz, where).reshape((nz, nz), order="F")
+            g = _vec(st, "g", nz, where)
+            A = _vec(st, "a", nxd * nx, where).reshape((nxd, nx), order="F")
+            B = _vec(st, "b", nxd * nu, where).reshape((nxd, nu), order="F")
+            bv = _vec(st, "bvec", nxd, where)
+            Cm = _vec(st, "c", ng * nx, where).reshape((ng, nx), order="F")
+            Dm = _vec(st, "d", ng * nu, where).reshape((ng, nu), order="F")
+            lg = _vec(st, "lg", ng, where, -math.inf)
+            ug = _vec(st, "ug", ng, where, math.inf)
+            lbx, ubx = _vec(st, "lbx", nx, where, -math.inf), _vec(st, "ubx", nx, where, math.inf)
+            lbu, ubu = _vec(st, "lbu", nu, where, -math.inf), _vec(st, "ubu", nu, where, math.inf)
             Q, S, R = H[:nx, :nx], H[nx:, :nx], H[nx:, nx:]
             q, r = g[:nx], g[nx:]
             if k == 0:
@@ -248,7 +250,7 @@ class HpipmQp:
                 lbx, ubx = np.zeros(0), np.zeros(0)
             soft = st["soft"]
             if not isinstance(soft, list) or len(soft) != ng:
-                raise InputError(f"qps[..].stages[{k}].soft: expected {ng} entries")
+                raise InputError(f"{where}.soft: expected {ng} entries")
             l1 = np.array([soft[j][0] for j in soft_rows], dtype=float)
             l2 = np.array([soft[j][1] for j in soft_rows], dtype=float)
             nbu, nbx = nu, (0 if k == 0 else nx)
@@ -345,7 +347,7 @@ def run(data: dict) -> dict:
             solver = solvers.get((nx, shape))
             if solver is None:
                 solver = solvers[(nx, shape)] = HpipmQp(hp, list(shape), nx, settings, mode)
-            const = solver.set_data(qp)
+            const = solver.set_data(qp, i)
             times = []
             for _ in range(repeats):
                 us, status, iters, vals = solver.solve()

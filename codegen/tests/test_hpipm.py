@@ -137,7 +137,7 @@ class HpipmReference(unittest.TestCase):
         bad["stages"][2]["hessian"] = bad["stages"][2].pop("h")
         with self.assertRaises(hpipm.InputError) as err:
             hpipm.run({"settings": SETTINGS, "qps": [bad]})
-        self.assertIn("stages[2]", str(err.exception))
+        self.assertIn("qps[0].stages[2]", str(err.exception))
         with self.assertRaises(hpipm.InputError) as err:
             hpipm.run({"settings": SETTINGS, "qps": [qp], "modes": ["FAST"]})
         self.assertIn("FAST", str(err.exception))
@@ -148,7 +148,7 @@ class HpipmReference(unittest.TestCase):
         short["stages"][1]["g"] = short["stages"][1]["g"][:-1]
         with self.assertRaises(hpipm.InputError) as err:
             hpipm.run({"settings": SETTINGS, "qps": [short]})
-        self.assertIn("stages[1].g", str(err.exception))
+        self.assertIn("qps[0].stages[1].g", str(err.exception))
 
 
 if __name__ == "__main__":
