@@ -25,7 +25,7 @@
 
 use super::data::StageData;
 use super::regularize::{regularize, RegWork};
-use super::riccati::{self, LqAccess, LqStage};
+use super::riccati::{self, LqAccess, LqScratch, LqStage};
 use super::rows::RowCols;
 use super::{QpError, QpReport, QpSettings, QpStatus, Regularization};
 #[cfg(feature = "alloc")]
@@ -439,6 +439,8 @@ pub struct QpSolverIn<'a> {
     /// Fixed value of x_0.
     pub(crate) x0: &'a mut [f64],
     reg: RegWork<'a>,
+    /// The Riccati recursion's per-stage scratch, one copy shared by all stages.
+    lq_scratch: LqScratch<'a>,
     /// Number of active complementarity pairs of the current QP.
     ncomp: usize,
     /// `1 + |g|_inf + max l1` of the current QP (scale for the certificate test).
@@ -606,6 +608,7 @@ impl<'a> QpSolverIn<'a> {
             st,
             x0: arena.zeros(nx),
             reg: RegWork::new(arena, nzmax),
+            lq_scratch: LqScratch::new(arena, nx, nzmax),
             ncomp: 0,
             cost_scale: 1.0,
             crossed: false,
@@ -806,7 +809,7 @@ impl<'a> QpSolverIn<'a> {
             let reduced = (self.settings.regularization == Regularization::Reduced).then_some(self.settings.reg_eps);
             // `shifted`: the factorisation added a shift to some input block, which is part of
             // the Hessian from now on, so the residuals above no longer describe this QP.
-            let shifted = match riccati::factor::<_, NX, NU>(&mut self.st, reduced, #[inline(always)] |w| Self::weights_stage::<NX, NU, NG>(w)) {
+            let shifted = match riccati::factor::<_, NX, NU>(&mut self.st, &mut self.lq_scratch, reduced, #[inline(always)] |w, scr| Self::weights_stage::<NX, NU, NG>(w, scr)) {
                 Ok(shifted) => shifted,
                 Err(_) => {
                     if polishing {
@@ -1313,7 +1316,7 @@ impl<'a> QpSolverIn<'a> {
     ///
     /// Run per stage inside the factorisation's sweep (`riccati::factor`).
     #[inline(always)]
-    fn weights_stage<const NX: usize, const NU: usize, const NG: usize>(w: &mut StageWork<'_>) {
+    fn weights_stage<const NX: usize, const NU: usize, const NG: usize>(w: &mut StageWork<'_>, scr: &mut LqScratch<'_>) {
         with_sizes::<NX, NU, NG, _>(w, #[inline(always)] |w, nz, ng| {
             let m = nz + ng;
             // Slices bound to locals of their exact lengths (no reloads, no bounds checks);
@@ -1329,18 +1332,19 @@ impl<'a> QpSolverIn<'a> {
             let (inv_su, inv_sl) = (&mut cond.inv_su[..ng], &mut cond.inv_sl[..ng]);
             let (big_q_u, big_q_l) = (&mut cond.big_q_u[..ng], &mut cond.big_q_l[..ng]);
             soft_weights([su_on, sl_on], [s_u, s_l, lam_su, lam_sl, l2, &w_u[nz..m], &w_l[nz..m]], [inv_su, inv_sl, big_q_u, big_q_l, &mut w_row[nz..m]]);
-            w.lq.hc.copy_from_slice(hess(&w.qp, w.hreg, w.use_hreg));
+            let hc = &mut scr.hc[..nz * nz];
+            hc.copy_from_slice(hess(&w.qp, w.hreg, w.use_hreg));
             // The diagonal (entries `i (nz + 1)`): the barrier weights, then the shift of the
             // input block (iterators instead of indexing: no bounds checks, same additions).
-            for (h, wr) in w.lq.hc[..nz * nz].iter_mut().step_by(nz + 1).zip(&w.cond.w_row[..nz]) {
+            for (h, wr) in hc.iter_mut().step_by(nz + 1).zip(&w.cond.w_row[..nz]) {
                 *h += *wr;
             }
             let u_shift = w.lq.u_shift;
-            for h in w.lq.hc[..nz * nz].iter_mut().step_by(nz + 1).skip(w.nx) {
+            for h in hc.iter_mut().step_by(nz + 1).skip(w.nx) {
                 *h += u_shift;
             }
-            // `lq.pab` is the factorisation's scratch, free until the next factorisation.
-            w.rows.syrk_diag_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, &w.cond.w_row[nz..], w.lq.hc, w.lq.pab);
+            // `pab` is the factorisation's scratch, free until the recursion uses it at this stage.
+            w.rows.syrk_diag_k(sized::<NX, NU, NG>(nz, ng), nz, ng, w.qp.cd, &w.cond.w_row[nz..], hc, &mut scr.pab[..w.nx * nz]);
         });
     }
 
@@ -1381,7 +1385,7 @@ impl<'a> QpSolverIn<'a> {
     /// right-hand side just before the backward pass reaches it, its recovery just after the
     /// forward pass has its `dz`, so each stage is visited twice per solve instead of four times.
     fn newton_step<const NX: usize, const NU: usize, const NG: usize>(&mut self, rhs: Option<(f64, bool)>) {
-        riccati::solve::<_, NX, NU>(&mut self.st, #[inline(always)] |w| Self::newton_rhs_stage::<NX, NU, NG>(w, rhs), #[inline(always)] |w| Self::newton_recover_stage::<NX, NU, NG>(w));
+        riccati::solve::<_, NX, NU>(&mut self.st, &mut self.lq_scratch, #[inline(always)] |w| Self::newton_rhs_stage::<NX, NU, NG>(w, rhs), #[inline(always)] |w| Self::newton_recover_stage::<NX, NU, NG>(w));
     }
 
     /// The right-hand side of one stage of [`newton_step`](Self::newton_step): complementarity
@@ -2241,7 +2245,7 @@ mod tests {
         assert!(solver.ncomp > 0);
         for it in 0..6 {
             let r = solver.residuals::<0, 0, 0>();
-            riccati::factor::<_, 0, 0>(&mut solver.st, None, |w| QpSolverIn::weights_stage::<0, 0, 0>(w)).unwrap();
+            riccati::factor::<_, 0, 0>(&mut solver.st, &mut solver.lq_scratch, None, |w, scr| QpSolverIn::weights_stage::<0, 0, 0>(w, scr)).unwrap();
             solver.newton_step::<0, 0, 0>(Some((0.0, false)));
             solver.newton_step::<0, 0, 0>(Some((0.1 * r.mu, true)));
             let before = residual_bits(&solver);

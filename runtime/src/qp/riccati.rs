@@ -15,15 +15,14 @@ use crate::linalg as la;
 use crate::math;
 use crate::mem::Arena;
 
-/// The Riccati recursion's own memory for one stage: the condensed system it is given
-/// (`hc`, `gc`, `rb`), its factorisation and its vector-pass scratch.
+/// The Riccati recursion's own memory for one stage: the part of the condensed system it is
+/// given that outlives a sweep (`gc`, `rb`; the condensed Hessian is formed in [`LqScratch`]),
+/// its factorisation and the vector pass's results.
 #[derive(Debug)]
 pub(crate) struct LqStage<'a> {
     pub(crate) nx: usize,
     pub(crate) nu: usize,
     pub(crate) nz: usize,
-    /// Condensed Hessian (input; the matrix pass adds the cost-to-go), nz x nz.
-    pub(crate) hc: &'a mut [f64],
     /// Condensed gradient (input), nz.
     pub(crate) gc: &'a mut [f64],
     /// Dynamics residual (input), nx (empty at N).
@@ -32,7 +31,6 @@ pub(crate) struct LqStage<'a> {
     /// during the current QP solve (0 when none was needed); the interior-point method adds it
     /// wherever it uses the Hessian, so the QP it solves is the convexified one.
     pub(crate) u_shift: f64,
-    gbar: &'a mut [f64],
     lr: &'a mut [f64],
     ym: &'a mut [f64],
     pm: &'a mut [f64],
@@ -41,10 +39,6 @@ pub(crate) struct LqStage<'a> {
     lp_ok: bool,
     pv: &'a mut [f64],
     yv: &'a mut [f64],
-    /// Scratch of the matrix pass (`nx x nz`, written before every use; free between passes).
-    pub(crate) pab: &'a mut [f64],
-    tmp: &'a mut [f64],
-    tmpu: &'a mut [f64],
 }
 
 impl<'a> LqStage<'a> {
@@ -55,11 +49,9 @@ impl<'a> LqStage<'a> {
             nx,
             nu,
             nz,
-            hc: a.zeros(nz * nz),
             gc: a.zeros(nz),
             rb: a.zeros(nxd),
             u_shift: 0.0,
-            gbar: a.zeros(nz),
             lr: a.zeros(nu * nu),
             ym: a.zeros(nu * nx),
             pm: a.zeros(nx * nx),
@@ -67,10 +59,31 @@ impl<'a> LqStage<'a> {
             lp_ok: false,
             pv: a.zeros(nx),
             yv: a.zeros(nu),
-            pab: a.zeros(nx * nz),
-            tmp: a.zeros(nx),
-            tmpu: a.zeros(nu),
         }
+    }
+}
+
+/// What the recursion needs only while it is at one stage: the stage's condensed Hessian, the
+/// matrix pass's product and the vector passes' intermediates. Each is written before it is
+/// read at a stage and dead once the recursion moves on, so all stages share one copy (sized
+/// for the largest stage): it stays in the L1 cache across a sweep, and the solver's block is
+/// `N` copies smaller (`(nz^2 + nx nz + nz + nx + nu)` values per stage).
+#[derive(Debug)]
+pub(crate) struct LqScratch<'a> {
+    /// Condensed Hessian of the stage at hand (formed by the caller's `prepare`; the matrix
+    /// pass adds the cost-to-go), nz x nz.
+    pub(crate) hc: &'a mut [f64],
+    /// Scratch of the matrix pass (`nx x nz`; the caller's `prepare` may use it too).
+    pub(crate) pab: &'a mut [f64],
+    gbar: &'a mut [f64],
+    tmp: &'a mut [f64],
+    tmpu: &'a mut [f64],
+}
+
+impl<'a> LqScratch<'a> {
+    /// Scratch for stages of `nx` states and at most `nz_max` states and inputs.
+    pub(crate) fn new(a: &mut Arena<'a>, nx: usize, nz_max: usize) -> Self {
+        LqScratch { hc: a.zeros(nz_max * nz_max), pab: a.zeros(nx * nz_max), gbar: a.zeros(nz_max), tmp: a.zeros(nx), tmpu: a.zeros(nz_max - nx) }
     }
 }
 
@@ -110,29 +123,29 @@ const SHIFT_GROWTH: f64 = 4.0;
 /// them (every loop bound a constant: unrolled, no bounds checks); the operations and their
 /// order are those of the general copy, so the results are bit for bit the same.
 ///
-/// `prepare(stage)` runs on each stage just before the recursion reaches it (N first, then
-/// N-1 .. 0): a caller that forms the stage's `hc` there does so while the stage is in cache,
-/// in the same sweep. A stage the recursion does not reach (it stopped at a failed
+/// `prepare(stage, scratch)` runs on each stage just before the recursion reaches it (N first,
+/// then N-1 .. 0) and forms the stage's condensed Hessian in `scratch.hc`, while the stage is
+/// in cache, in the same sweep. A stage the recursion does not reach (it stopped at a failed
 /// factorisation) is not prepared.
-pub(crate) fn factor<'a, S: LqAccess<'a>, const NX: usize, const NU: usize>(st: &mut [S], reduced: Option<f64>, mut prepare: impl FnMut(&mut S)) -> Result<bool, usize> {
+pub(crate) fn factor<'a, S: LqAccess<'a>, const NX: usize, const NU: usize>(st: &mut [S], scr: &mut LqScratch<'_>, reduced: Option<f64>, mut prepare: impl FnMut(&mut S, &mut LqScratch<'_>)) -> Result<bool, usize> {
     let n = st.len() - 1;
     let mut shifted = false;
-    prepare(&mut st[n]);
+    prepare(&mut st[n], scr);
     {
         let (_, s, _, _) = st[n].parts();
         let nx = s.nx;
-        s.pm[..nx * nx].copy_from_slice(&s.hc[..nx * nx]);
+        s.pm[..nx * nx].copy_from_slice(&scr.hc[..nx * nx]);
         factor_p(s, reduced.is_some());
     }
     for k in (0..n).rev() {
-        prepare(&mut st[k]);
+        prepare(&mut st[k], scr);
         let (cur, next) = st.split_at_mut(k + 1);
         let (ab, s, _, _) = cur[k].parts();
         let next = next[0].lq();
         let r = if NX > 0 && NU > 0 && s.nx == NX && s.nu == NU && next.nx == NX {
-            factor_stage::<true>(NX, NU, k, ab, s, next, reduced)
+            factor_stage::<true>(NX, NU, k, ab, s, next, scr, reduced)
         } else {
-            factor_stage::<false>(s.nx, s.nu, k, ab, s, next, reduced)
+            factor_stage::<false>(s.nx, s.nu, k, ab, s, next, scr, reduced)
         };
         if r.map_err(|_| k)? {
             shifted = true;
@@ -143,11 +156,12 @@ pub(crate) fn factor<'a, S: LqAccess<'a>, const NX: usize, const NU: usize>(st: 
 
 /// One stage of the matrix pass; `FIXED`: `nx`, `nu` are the constants of a sized copy (both
 /// positive), whose kernels are inlined with them.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn factor_stage<const FIXED: bool>(nx: usize, nu: usize, k: usize, ab: &[f64], s: &mut LqStage<'_>, next: &LqStage<'_>, reduced: Option<f64>) -> Result<bool, ()> {
+fn factor_stage<const FIXED: bool>(nx: usize, nu: usize, k: usize, ab: &[f64], s: &mut LqStage<'_>, next: &LqStage<'_>, scr: &mut LqScratch<'_>, reduced: Option<f64>) -> Result<bool, ()> {
     let nz = nx + nu;
     let mut shifted = false;
-    let (ab, hc, pab) = (&ab[..nx * nz], &mut s.hc[..nz * nz], &mut s.pab[..nx * nz]);
+    let (ab, hc, pab) = (&ab[..nx * nz], &mut scr.hc[..nz * nz], &mut scr.pab[..nx * nz]);
     if next.lp_ok {
         // Square-root form: with P = Lp Lp^T, M = Lp^T [A B] and Hc += M^T M, a Gram
         // matrix, so the added curvature stays PSD in floating point even when the barrier
@@ -171,10 +185,10 @@ fn factor_stage<const FIXED: bool>(nx: usize, nu: usize, k: usize, ab: &[f64], s
             la::gemm_tn_sym(nz, nx, ab, pab, hc);
         }
     }
-    copy_block(&s.hc[..nz * nz], nz, nx, nx, nu, nu, s.lr);
+    copy_block(&scr.hc[..nz * nz], nz, nx, nx, nu, nu, s.lr);
     let chol = |n: usize, a: &mut [f64]| if FIXED { la::cholesky_k(n, &mut a[..n * n]) } else { la::cholesky(n, a) };
     if let Some(eps) = reduced {
-        if factor_shifted::<FIXED>(nu, s, eps)? {
+        if factor_shifted::<FIXED>(nu, s, scr.hc, eps)? {
             shifted = true;
         }
     } else if chol(nu, s.lr).is_err() {
@@ -183,24 +197,24 @@ fn factor_stage<const FIXED: bool>(nx: usize, nu: usize, k: usize, ab: &[f64], s
         // in the IPM removes the perturbation from the step).
         let mut dmax: f64 = 1.0;
         for i in 0..nu {
-            dmax = dmax.max(la::abs(s.hc[(nx + i) + (nx + i) * nz]));
+            dmax = dmax.max(la::abs(scr.hc[(nx + i) + (nx + i) * nz]));
         }
         for j in 0..nu {
             for i in 0..nu {
-                s.lr[i + j * nu] = s.hc[(nx + i) + (nx + j) * nz];
+                s.lr[i + j * nu] = scr.hc[(nx + i) + (nx + j) * nz];
             }
             s.lr[j + j * nu] += FACTOR_SHIFT * dmax;
         }
         la::cholesky(nu, s.lr).map_err(|_| ())?;
     }
-    copy_block(&s.hc[..nz * nz], nz, nx, 0, nu, nx, s.ym);
+    copy_block(&scr.hc[..nz * nz], nz, nx, 0, nu, nx, s.ym);
     if FIXED {
         la::trsm_lln_k(nu, nx, &s.lr[..nu * nu], &mut s.ym[..nu * nx]);
     } else {
         la::trsm_lln(nu, nx, s.lr, s.ym);
     }
     if k > 0 {
-        copy_block(&s.hc[..nz * nz], nz, 0, 0, nx, nx, s.pm);
+        copy_block(&scr.hc[..nz * nz], nz, 0, 0, nx, nx, s.pm);
         if FIXED {
             la::syrk_tn_k(nx, nu, -1.0, &s.ym[..nu * nx], &mut s.pm[..nx * nx]);
         } else {
@@ -227,7 +241,7 @@ fn copy_block(src: &[f64], ld: usize, r0: usize, c0: usize, r: usize, c: usize, 
 /// it positive definite with pivots `d_i >= eps`; `Ok(true)` if a shift was needed, `Err` if
 /// none of them works (non-finite data). `FIXED`: `nu` is a sized copy's constant.
 #[inline(always)]
-fn factor_shifted<const FIXED: bool>(nu: usize, s: &mut LqStage<'_>, eps: f64) -> Result<bool, ()> {
+fn factor_shifted<const FIXED: bool>(nu: usize, s: &mut LqStage<'_>, hc: &mut [f64], eps: f64) -> Result<bool, ()> {
     // pivots of the factor are sqrt(d_i)
     let pivot_floor = math::sqrt(eps);
     let good = |lr: &[f64]| (0..nu).all(|i| lr[i + i * nu] >= pivot_floor);
@@ -235,19 +249,19 @@ fn factor_shifted<const FIXED: bool>(nu: usize, s: &mut LqStage<'_>, eps: f64) -
     if first.is_ok() && good(s.lr) {
         return Ok(false);
     }
-    factor_shifted_retry(s, eps, pivot_floor)
+    factor_shifted_retry(s, hc, eps, pivot_floor)
 }
 
 /// The shifted attempts of [`factor_shifted`] (rare: kept out of line).
 #[inline(never)]
-fn factor_shifted_retry(s: &mut LqStage<'_>, eps: f64, pivot_floor: f64) -> Result<bool, ()> {
+fn factor_shifted_retry(s: &mut LqStage<'_>, hc: &mut [f64], eps: f64, pivot_floor: f64) -> Result<bool, ()> {
     let (nx, nu, nz) = (s.nx, s.nu, s.nz);
     let good = |lr: &[f64]| (0..nu).all(|i| lr[i + i * nu] >= pivot_floor);
     let mut shift = eps;
     for _ in 0..MAX_SHIFTS {
         for j in 0..nu {
             for i in 0..nu {
-                s.lr[i + j * nu] = s.hc[(nx + i) + (nx + j) * nz];
+                s.lr[i + j * nu] = hc[(nx + i) + (nx + j) * nz];
             }
             s.lr[j + j * nu] += shift;
         }
@@ -255,7 +269,7 @@ fn factor_shifted_retry(s: &mut LqStage<'_>, eps: f64, pivot_floor: f64) -> Resu
             // the shift becomes part of this QP's Hessian (for the rest of the solve), so the
             // QP solved is convex and residuals, refinement and factorisation agree
             for i in 0..nu {
-                s.hc[(nx + i) + (nx + i) * nz] += shift;
+                hc[(nx + i) + (nx + i) * nz] += shift;
             }
             s.u_shift += shift;
             return Ok(true);
@@ -321,7 +335,7 @@ fn factor_p_k<const FIXED: bool>(s: &mut LqStage<'_>, nx: usize, indefinite_ok: 
 /// then N-1 .. 0) and `finish(stage)` just after the forward pass has its `dz` (0 .. N): a
 /// caller forms a stage's `gc` and recovers the stage's eliminated step components there, in
 /// the recursion's sweeps, while the stage is in cache.
-pub(crate) fn solve<'a, S: LqAccess<'a>, const NX: usize, const NU: usize>(st: &mut [S], mut prepare: impl FnMut(&mut S), mut finish: impl FnMut(&mut S)) {
+pub(crate) fn solve<'a, S: LqAccess<'a>, const NX: usize, const NU: usize>(st: &mut [S], scr: &mut LqScratch<'_>, mut prepare: impl FnMut(&mut S), mut finish: impl FnMut(&mut S)) {
     let n = st.len() - 1;
     prepare(&mut st[n]);
     {
@@ -336,9 +350,9 @@ pub(crate) fn solve<'a, S: LqAccess<'a>, const NX: usize, const NU: usize>(st: &
         let (ab, s, _, _) = cur[k].parts();
         let nxt = next[0].lq();
         if sized(s) && nxt.nx == NX {
-            backward_stage::<true>(NX, NU, k, ab, s, nxt);
+            backward_stage::<true>(NX, NU, k, ab, s, nxt, scr);
         } else {
-            backward_stage::<false>(s.nx, s.nu, k, ab, s, nxt);
+            backward_stage::<false>(s.nx, s.nu, k, ab, s, nxt, scr);
         }
     }
     // Forward: dx_0 = 0 (x_0 is fixed); du = -Lr^{-T} (Y dx + y); dx+ = [A B] dz + rb.
@@ -351,9 +365,9 @@ pub(crate) fn solve<'a, S: LqAccess<'a>, const NX: usize, const NU: usize>(st: &
         let (ab, s, dz, dpi) = cur[k].parts();
         let (_, nxt, dz_next, _) = next[0].parts();
         if sized(s) && nxt.nx == NX {
-            forward_stage::<true>(NX, NU, ab, s, nxt, dz, dz_next, dpi);
+            forward_stage::<true>(NX, NU, ab, s, nxt, scr, dz, dz_next, dpi);
         } else {
-            forward_stage::<false>(s.nx, s.nu, ab, s, nxt, dz, dz_next, dpi);
+            forward_stage::<false>(s.nx, s.nu, ab, s, nxt, scr, dz, dz_next, dpi);
         }
         // dz_k is complete: its x part came from stage k - 1, its u part from this one.
         finish(&mut st[k]);
@@ -363,18 +377,19 @@ pub(crate) fn solve<'a, S: LqAccess<'a>, const NX: usize, const NU: usize>(st: &
 
 /// Stage k of the backward vector pass (`FIXED`: `nx`, `nu` are a sized copy's constants).
 #[inline(always)]
-fn backward_stage<const FIXED: bool>(nx: usize, nu: usize, k: usize, ab: &[f64], s: &mut LqStage<'_>, nxt: &LqStage<'_>) {
+fn backward_stage<const FIXED: bool>(nx: usize, nu: usize, k: usize, ab: &[f64], s: &mut LqStage<'_>, nxt: &LqStage<'_>, scr: &mut LqScratch<'_>) {
     let nz = nx + nu;
+    let (tmp, gbar) = (&mut *scr.tmp, &mut *scr.gbar);
     // tmp = P_{k+1} rb_k + p_{k+1};  gbar = gc + [A B]^T tmp.
     // (the `_from` kernels: a copy of the base vector, then `y += ...`, in one pass)
     if FIXED {
-        la::gemv_n_from_k(nx, nx, 1.0, &nxt.pm[..nx * nx], &s.rb[..nx], &nxt.pv[..nx], &mut s.tmp[..nx]);
-        la::gemv_t_into(nx, nz, 1.0, &ab[..nx * nz], &s.tmp[..nx], 1.0, &s.gc[..nz], &mut s.gbar[..nz]);
+        la::gemv_n_from_k(nx, nx, 1.0, &nxt.pm[..nx * nx], &s.rb[..nx], &nxt.pv[..nx], &mut tmp[..nx]);
+        la::gemv_t_into(nx, nz, 1.0, &ab[..nx * nz], &tmp[..nx], 1.0, &s.gc[..nz], &mut gbar[..nz]);
     } else {
-        la::gemv_n_from(nx, nx, 1.0, nxt.pm, s.rb, &nxt.pv[..nx], s.tmp);
-        la::gemv_t_from(nx, nz, 1.0, ab, s.tmp, &s.gc[..nz], s.gbar);
+        la::gemv_n_from(nx, nx, 1.0, nxt.pm, s.rb, &nxt.pv[..nx], &mut tmp[..nx]);
+        la::gemv_t_from(nx, nz, 1.0, ab, &tmp[..nx], &s.gc[..nz], &mut gbar[..nz]);
     }
-    s.yv[..nu].copy_from_slice(&s.gbar[nx..nz]);
+    s.yv[..nu].copy_from_slice(&gbar[nx..nz]);
     if FIXED {
         la::trsv_ln_k(nu, &s.lr[..nu * nu], &mut s.yv[..nu]);
     } else {
@@ -382,9 +397,9 @@ fn backward_stage<const FIXED: bool>(nx: usize, nu: usize, k: usize, ab: &[f64],
     }
     if k > 0 {
         if FIXED {
-            la::gemv_t_into(nu, nx, -1.0, &s.ym[..nu * nx], &s.yv[..nu], 1.0, &s.gbar[..nx], &mut s.pv[..nx]);
+            la::gemv_t_into(nu, nx, -1.0, &s.ym[..nu * nx], &s.yv[..nu], 1.0, &gbar[..nx], &mut s.pv[..nx]);
         } else {
-            la::gemv_t_from(nu, nx, -1.0, s.ym, s.yv, &s.gbar[..nx], s.pv);
+            la::gemv_t_from(nu, nx, -1.0, s.ym, s.yv, &gbar[..nx], s.pv);
         }
     }
 }
@@ -392,17 +407,18 @@ fn backward_stage<const FIXED: bool>(nx: usize, nu: usize, k: usize, ab: &[f64],
 /// Stage k of the forward substitution (`FIXED` as in [`backward_stage`]).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn forward_stage<const FIXED: bool>(nx: usize, nu: usize, ab: &[f64], s: &mut LqStage<'_>, nxt: &LqStage<'_>, dz: &mut [f64], dz_next: &mut [f64], dpi: &mut [f64]) {
+fn forward_stage<const FIXED: bool>(nx: usize, nu: usize, ab: &[f64], s: &mut LqStage<'_>, nxt: &LqStage<'_>, scr: &mut LqScratch<'_>, dz: &mut [f64], dz_next: &mut [f64], dpi: &mut [f64]) {
     let nz = nx + nu;
+    let tmpu = &mut scr.tmpu[..nu];
     if FIXED {
-        la::gemv_n_from_k(nu, nx, 1.0, &s.ym[..nu * nx], &dz[..nx], &s.yv[..nu], &mut s.tmpu[..nu]);
-        la::trsv_lt_k(nu, &s.lr[..nu * nu], &mut s.tmpu[..nu]);
+        la::gemv_n_from_k(nu, nx, 1.0, &s.ym[..nu * nx], &dz[..nx], &s.yv[..nu], tmpu);
+        la::trsv_lt_k(nu, &s.lr[..nu * nu], tmpu);
     } else {
-        la::gemv_n_from(nu, nx, 1.0, s.ym, &dz[..nx], &s.yv[..nu], s.tmpu);
-        la::trsv_lt(nu, s.lr, s.tmpu);
+        la::gemv_n_from(nu, nx, 1.0, s.ym, &dz[..nx], &s.yv[..nu], tmpu);
+        la::trsv_lt(nu, s.lr, tmpu);
     }
     for i in 0..nu {
-        dz[nx + i] = -s.tmpu[i];
+        dz[nx + i] = -tmpu[i];
     }
     // dx_{k+1} = [A B] dz + rb;  dpi_k = P_{k+1} dx_{k+1} + p_{k+1}  (stationarity in x_{k+1}).
     if FIXED {
