@@ -2144,6 +2144,19 @@ mod tests {
     }
 
     /// The residual vectors of every stage, bit for bit (the dynamics residual included).
+    /// A solver for `qp` with its data loaded and the cold start done, before any iteration:
+    /// the first steps of `solve_in_place`, for tests that drive the iteration by hand.
+    fn cold_started(qp: &OcpQp) -> QpSolverIn<'static> {
+        let mut solver = QpSolverIn::new(qp, QpSettings::default()).unwrap();
+        for (s, w) in qp.stages.iter().zip(solver.st.iter_mut()) {
+            w.qp.load(s);
+        }
+        solver.x0.copy_from_slice(&qp.x0);
+        solver.load::<0, 0, 0>();
+        solver.init_cold();
+        solver
+    }
+
     fn residual_bits(solver: &QpSolverIn<'_>) -> std::vec::Vec<u64> {
         let mut out = std::vec::Vec::new();
         for w in solver.st.iter() {
@@ -2182,13 +2195,7 @@ mod tests {
             s.soft = std::vec![None, Some(crate::SoftPenalty { l1: 5.0, l2: 1.0 })];
         }
         qp.x0 = std::vec![1.0, -0.5];
-        let mut solver = QpSolverIn::new(&qp, QpSettings::default()).unwrap();
-        for (s, w) in qp.stages.iter().zip(solver.st.iter_mut()) {
-            w.qp.load(s);
-        }
-        solver.x0.copy_from_slice(&qp.x0);
-        solver.load::<0, 0, 0>();
-        solver.init_cold();
+        let solver = cold_started(&qp);
         let mut sides = 0;
         for (k, w) in solver.st.iter().enumerate() {
             if k < n {
@@ -2235,13 +2242,7 @@ mod tests {
             }
         }
         qp.x0 = std::vec![1.0, 0.0];
-        let mut solver = QpSolverIn::new(&qp, QpSettings::default()).unwrap();
-        for (s, w) in qp.stages.iter().zip(solver.st.iter_mut()) {
-            w.qp.load(s);
-        }
-        solver.x0.copy_from_slice(&qp.x0);
-        solver.load::<0, 0, 0>();
-        solver.init_cold();
+        let mut solver = cold_started(&qp);
         assert!(solver.ncomp > 0);
         for it in 0..6 {
             let r = solver.residuals::<0, 0, 0>();
