@@ -32,7 +32,7 @@ fn cases() -> Vec<Case> {
     let z0 = vessel::State::from_column_slice(&EGO_START);
     let first = Snapshot { time: 0.0, x0: measured_state(&z0), params: params_at(0.0).expect("parameters") };
     let first_guess = zero_input_rollout(&first).expect("rollout");
-    let run = closed_loop(SqpSettings::default(), MID_STEP + 1, None).expect("closed loop");
+    let run = closed_loop(SqpSettings::default(), MID_STEP + 1, None, false).expect("closed loop");
     let mid = &run.steps[MID_STEP];
     vec![
         Case { name: "first_snapshot", problem: first.problem().expect("problem"), guess: first_guess },

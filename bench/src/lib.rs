@@ -432,8 +432,8 @@ pub struct StepRecord {
     /// Objective of the returned iterate, evaluated by the kernels (for RTI the report's
     /// objective is that of the linearisation point, before the step).
     pub objective: f64,
-    /// The last QP the solve solved and its settings ([`SqpSolver::qp`]; `None` after a hard
-    /// error), for the QP reference.
+    /// The last QP the solve solved and its settings ([`SqpSolver::qp`]), for the QP reference;
+    /// `None` after a hard error or when the loop was run without `keep_qps`.
     pub qp: Option<(OcpQp, QpSettings)>,
 }
 
@@ -447,8 +447,10 @@ pub struct ClosedLoop {
 }
 
 /// Runs the closed loop of the protocol for `steps` control steps with `settings`
-/// (converged SQP or RTI); `progress` shows a bar with this label.
-pub fn closed_loop(settings: SqpSettings, steps: usize, progress: Option<&str>) -> Result<ClosedLoop, BenchError> {
+/// (converged SQP or RTI); `progress` shows a bar with this label. With `keep_qps` every step
+/// keeps a copy of its last QP ([`StepRecord::qp`]) for the QP reference; without it nothing is
+/// copied or allocated between the solves beyond the step's own record.
+pub fn closed_loop(settings: SqpSettings, steps: usize, progress: Option<&str>, keep_qps: bool) -> Result<ClosedLoop, BenchError> {
     check_model()?;
     let mut solver = SqpSolver::new(Kernels::new(), settings)?;
     let mut analysis = Kernels::new();
@@ -477,7 +479,7 @@ pub fn closed_loop(settings: SqpSettings, steps: usize, progress: Option<&str>) 
             (gx.to_vec(), gu.to_vec())
         };
         let solution = (solver.states().to_vec(), solver.inputs().to_vec());
-        let qp = outcome.is_ok().then(|| (solver.qp(), solver.last_qp_settings()));
+        let qp = (keep_qps && outcome.is_ok()).then(|| (solver.qp(), solver.last_qp_settings()));
         let (report, error, applied) = match outcome {
             Ok(rep) => {
                 let mut f = [0.0; cb::NU];
@@ -1118,8 +1120,9 @@ pub fn run_canal_bench(opts: &BenchOptions) -> Result<BenchResult, BenchError> {
         (true, None) => Some(find_python(opts.python.as_deref())?.0),
     };
 
-    let sqp_run = closed_loop(opts.sqp_settings, opts.steps, opts.progress.then_some("SQP"))?;
-    let rti_run = if opts.run_rti { Some(closed_loop(opts.rti_settings, opts.steps, opts.progress.then_some("RTI"))?) } else { None };
+    // the QPs are copied out only for the QP reference, which solves them again after the loops
+    let sqp_run = closed_loop(opts.sqp_settings, opts.steps, opts.progress.then_some("SQP"), opts.run_hpipm)?;
+    let rti_run = if opts.run_rti { Some(closed_loop(opts.rti_settings, opts.steps, opts.progress.then_some("RTI"), opts.run_hpipm)?) } else { None };
 
     let sqp = loop_stats(&sqp_run);
     let ipopt = match ipopt_ref.as_mut() {

@@ -202,11 +202,11 @@ fn figures(rows: &[Row], ours: &[Row], gap: &[f64]) -> QpSolverFigures {
 }
 
 /// Our solves of `qps` (cold, sized stage kernels as in the SQP), `REPEATS` each.
-fn solve_ours(qps: &[(OcpQp, QpSettings)]) -> Result<Vec<Row>, BenchError> {
+fn solve_ours(qps: &[&(OcpQp, QpSettings)]) -> Result<Vec<Row>, BenchError> {
     let kernels = Kernels::new().stage_kernels();
     let mut rows = Vec::with_capacity(qps.len());
     let mut solver: Option<(QpSolver, QpSettings)> = None;
-    for (qp, settings) in qps {
+    for &(qp, settings) in qps {
         let settings = QpSettings { warm_start: false, ..*settings };
         let s = match solver.as_mut() {
             Some((s, current)) if *current == settings && s.horizon() == qp.horizon() => s,
@@ -236,7 +236,7 @@ fn solve_ours(qps: &[(OcpQp, QpSettings)]) -> Result<Vec<Row>, BenchError> {
 }
 
 /// Runs `python -m codegen hpipm-qp` on `qps`.
-fn solve_hpipm(python: &Path, repo_root: &Path, qps: &[(OcpQp, QpSettings)]) -> Result<HpipmOutput, BenchError> {
+fn solve_hpipm(python: &Path, repo_root: &Path, qps: &[&(OcpQp, QpSettings)]) -> Result<HpipmOutput, BenchError> {
     let settings = qps.first().map(|q| q.1).unwrap_or_default();
     if qps.iter().any(|q| q.1.tol_stat != settings.tol_stat || q.1.max_iter != settings.max_iter) {
         return Err(BenchError::Hpipm("the QPs were solved with different tolerances".into()));
@@ -255,7 +255,7 @@ fn solve_hpipm(python: &Path, repo_root: &Path, qps: &[(OcpQp, QpSettings)]) -> 
 }
 
 /// The comparison on one set of QPs.
-fn compare_set(python: &Path, repo_root: &Path, qps: &[(OcpQp, QpSettings)]) -> Result<(QpSetComparison, BTreeMap<String, String>), BenchError> {
+fn compare_set(python: &Path, repo_root: &Path, qps: &[&(OcpQp, QpSettings)]) -> Result<(QpSetComparison, BTreeMap<String, String>), BenchError> {
     let ours = solve_ours(qps)?;
     let hp = solve_hpipm(python, repo_root, qps)?;
     let mut hpipm = BTreeMap::new();
@@ -303,9 +303,10 @@ fn compare_set(python: &Path, repo_root: &Path, qps: &[(OcpQp, QpSettings)]) -> 
     Ok((set, build))
 }
 
-/// The QPs a closed loop's successful steps solved last, with their settings.
-fn qps_of(run: &ClosedLoop) -> Vec<(OcpQp, QpSettings)> {
-    run.steps.iter().filter(|s| s.success).filter_map(|s| s.qp.clone()).collect()
+/// The QPs a closed loop's successful steps solved last, with their settings (borrowed: the
+/// run keeps them).
+fn qps_of(run: &ClosedLoop) -> Vec<&(OcpQp, QpSettings)> {
+    run.steps.iter().filter(|s| s.success).filter_map(|s| s.qp.as_ref()).collect()
 }
 
 /// The comparison on the QPs of the RTI run (if given) and of the SQP run (module docs).

@@ -69,7 +69,7 @@ fn first_snapshot_cold_from_rollout_agrees_with_ipopt() {
 fn closed_loop_snapshots_agree_with_ipopt() {
     let mut reference = reference();
     // 60 steps: free running, then following obstacle 1 with its ellipse active
-    let run = closed_loop(SqpSettings::default(), 60, None).unwrap();
+    let run = closed_loop(SqpSettings::default(), 60, None, false).unwrap();
     let mut compared = 0;
     let mut compared_with_obstacle_active = 0;
     for &k in &[5, 20, 35, 50, 59] {
