@@ -974,8 +974,10 @@ pub struct Machine {
     pub os: String,
     /// Build profile of this binary (`release` or `debug`).
     pub profile: &'static str,
-    /// Widest vector instruction set the solver was compiled for (`avx2`, `avx`, `sse2`,
-    /// `scalar`): host builds target the build machine's CPU (`.cargo/config.toml`).
+    /// Widest vector instruction set the solver was compiled for (`avx512f`, `avx2`, `avx`,
+    /// `sse2`, `scalar`): host builds target the build machine's CPU (`.cargo/config.toml`).
+    /// `avx512f` says the compiler may use it; LLVM's cost model still prefers 256-bit vectors
+    /// on most such CPUs, and the solver's explicit four-lane kernels are 256 bits wide.
     pub vector_isa: &'static str,
     /// 1-minute load average before and after the run (other processes share the machine).
     pub load_average: [Option<f64>; 2],
@@ -987,7 +989,9 @@ pub struct Machine {
 
 /// The widest vector extension this build may use (it is compiled with the runtime's flags).
 fn vector_isa() -> &'static str {
-    if cfg!(target_feature = "avx2") {
+    if cfg!(target_feature = "avx512f") {
+        "avx512f"
+    } else if cfg!(target_feature = "avx2") {
         "avx2"
     } else if cfg!(target_feature = "avx") {
         "avx"
