@@ -174,15 +174,20 @@ fn figures(rows: &[Row], ours: &[Row], gap: &[f64]) -> QpSolverFigures {
     let iters: usize = rows.iter().map(|r| r.2).sum();
     let total_us: f64 = rows.iter().map(|r| r.3).sum();
     let times: Vec<f64> = rows.iter().map(|r| r.3).collect();
-    let diffs: Vec<f64> = rows.iter().zip(ours).filter(|(r, o)| r.0 && o.0).map(|(r, o)| scaled_diff(r.4, o.4)).collect();
-    let same = diffs.iter().filter(|d| **d <= SAME_OBJECTIVE_TOL).count();
-    let differing_qps = rows.iter().zip(ours).enumerate().filter(|(_, (r, o))| r.0 && o.0 && scaled_diff(r.4, o.4) > SAME_OBJECTIVE_TOL).map(|(i, _)| i).collect();
-    let same_within_duality_gap = rows
+    // The QPs both solved, once: (index in the set, scaled objective difference, |difference|
+    // within the tolerance plus the QP's duality-gap allowance).
+    let both: Vec<(usize, f64, bool)> = rows
         .iter()
         .zip(ours)
         .zip(gap)
-        .filter(|((r, o), g)| r.0 && o.0 && (r.4 - o.4).abs() <= SAME_OBJECTIVE_TOL * 1f64.max(r.4.abs()).max(o.4.abs()) + **g)
-        .count();
+        .enumerate()
+        .filter(|(_, ((r, o), _))| r.0 && o.0)
+        .map(|(i, ((r, o), g))| (i, scaled_diff(r.4, o.4), (r.4 - o.4).abs() <= SAME_OBJECTIVE_TOL * 1f64.max(r.4.abs()).max(o.4.abs()) + g))
+        .collect();
+    let diffs: Vec<f64> = both.iter().map(|b| b.1).collect();
+    let same = diffs.iter().filter(|d| **d <= SAME_OBJECTIVE_TOL).count();
+    let differing_qps = both.iter().filter(|b| b.1 > SAME_OBJECTIVE_TOL).map(|b| b.0).collect();
+    let same_within_duality_gap = both.iter().filter(|b| b.2).count();
     let pts: Vec<(f64, f64)> = rows.iter().filter(|r| r.0).map(|r| (r.2 as f64, r.3)).collect();
     let (per_solve_us, marginal_us_per_ipm_iteration) = linear_fit(&pts);
     QpSolverFigures {

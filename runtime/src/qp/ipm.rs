@@ -2143,7 +2143,6 @@ mod tests {
         assert_eq!(solver.stage_kernels().sizes(), Some((7, 4, 12)));
     }
 
-    /// The residual vectors of every stage, bit for bit (the dynamics residual included).
     /// A solver for `qp` with its data loaded and the cold start done, before any iteration:
     /// the first steps of `solve_in_place`, for tests that drive the iteration by hand.
     fn cold_started(qp: &OcpQp) -> QpSolverIn<'static> {
@@ -2157,6 +2156,7 @@ mod tests {
         solver
     }
 
+    /// The residual vectors of every stage, bit for bit (the dynamics residual included).
     fn residual_bits(solver: &QpSolverIn<'_>) -> std::vec::Vec<u64> {
         let mut out = std::vec::Vec::new();
         for w in solver.st.iter() {
@@ -2167,11 +2167,8 @@ mod tests {
         out
     }
 
-    /// Refinement computes its defect in a buffer of its own and solves on it, so the
-    /// residuals of the iterate are still in place afterwards: the corrector guard and the
-    /// later refinement passes rely on that instead of recomputing them. Checked on iterations
-    /// of a small QP with active bounds, a soft row and a hard row, with a threshold that makes
-    /// every pass solve.
+    /// A cold start puts the inputs at zero projected onto their boxes (not at the midpoints)
+    /// and centres every side: `t lam = COLD_PRODUCT`, with `t` the distance to the bound.
     #[test]
     fn cold_start_is_centred_with_inputs_at_zero_projected_onto_their_boxes() {
         // Two inputs: a box around zero that is not centred on it, and one that excludes zero;
@@ -2221,6 +2218,11 @@ mod tests {
         assert!(t_far > 2.0 * INIT_INTERIOR, "x upper bound 5 from x = {}: slack {t_far}", solver.st[1].it.z[0]);
     }
 
+    /// Refinement computes its defect in a buffer of its own and solves on it, so the
+    /// residuals of the iterate are still in place afterwards: the corrector guard and the
+    /// later refinement passes rely on that instead of recomputing them. Checked on iterations
+    /// of a small QP with active bounds, a soft row and a hard row, with a threshold that makes
+    /// every pass solve.
     #[test]
     fn refinement_leaves_the_residuals_of_the_iterate_in_place() {
         // Double integrator, N = 4, |u| <= 0.4, a soft and a hard row on the state, x0 = (1, 0).
