@@ -809,7 +809,7 @@ impl<'a> QpSolverIn<'a> {
             let reduced = (self.settings.regularization == Regularization::Reduced).then_some(self.settings.reg_eps);
             // `shifted`: the factorisation added a shift to some input block, which is part of
             // the Hessian from now on, so the residuals above no longer describe this QP.
-            let shifted = match riccati::factor::<_, NX, NU>(&mut self.st, &mut self.lq_scratch, reduced, #[inline(always)] |w, scr| Self::weights_stage::<NX, NU, NG>(w, scr)) {
+            let shifted = match riccati::factor::<_, NX, NU>(self.st, &mut self.lq_scratch, reduced, #[inline(always)] |w, scr| Self::weights_stage::<NX, NU, NG>(w, scr)) {
                 Ok(shifted) => shifted,
                 Err(_) => {
                     if polishing {
@@ -1385,7 +1385,7 @@ impl<'a> QpSolverIn<'a> {
     /// right-hand side just before the backward pass reaches it, its recovery just after the
     /// forward pass has its `dz`, so each stage is visited twice per solve instead of four times.
     fn newton_step<const NX: usize, const NU: usize, const NG: usize>(&mut self, rhs: Option<(f64, bool)>) {
-        riccati::solve::<_, NX, NU>(&mut self.st, &mut self.lq_scratch, #[inline(always)] |w| Self::newton_rhs_stage::<NX, NU, NG>(w, rhs), #[inline(always)] |w| Self::newton_recover_stage::<NX, NU, NG>(w));
+        riccati::solve::<_, NX, NU>(self.st, &mut self.lq_scratch, #[inline(always)] |w| Self::newton_rhs_stage::<NX, NU, NG>(w, rhs), #[inline(always)] |w| Self::newton_recover_stage::<NX, NU, NG>(w));
     }
 
     /// The right-hand side of one stage of [`newton_step`](Self::newton_step): complementarity
